@@ -27,13 +27,7 @@ fn reference() -> Reference {
         .collect();
     let l = Csv::read("reference/muscle_geometry/gait2392_lengths.csv");
     let lengths = (0..l.rows.len())
-        .map(|r| {
-            (
-                l.rows[r][0].parse().unwrap(),
-                l.rows[r][1].clone(),
-                l.f64(r, 2),
-            )
-        })
+        .map(|r| (l.rows[r][0].parse().unwrap(), l.rows[r][1].clone(), l.f64(r, 2)))
         .collect();
     let m = Csv::read("reference/muscle_geometry/gait2392_moment_arms.csv");
     let moment_arms = (0..m.rows.len())

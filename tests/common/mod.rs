@@ -6,9 +6,7 @@ use std::path::PathBuf;
 
 /// A file under `tests/data/`.
 pub fn data(rel: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data")
-        .join(rel)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(rel)
 }
 
 /// A CSV table: header and rows of string cells (no quoting in these files).
@@ -44,5 +42,24 @@ impl Csv {
         self.rows[row][col]
             .parse()
             .unwrap_or_else(|_| panic!("not a number: {}", self.rows[row][col]))
+    }
+}
+
+/// A small deterministic generator (64-bit LCG, top bits) for reproducible random poses.
+pub struct Lcg(pub u64);
+
+impl Lcg {
+    /// Uniform in [0, 1).
+    pub fn next_f64(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Uniform in [lo, hi].
+    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.next_f64()
     }
 }

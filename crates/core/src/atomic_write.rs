@@ -111,8 +111,7 @@ mod tests {
         fn new(tag: &str) -> Self {
             static N: AtomicU64 = AtomicU64::new(0);
             let n = N.fetch_add(1, Ordering::Relaxed);
-            let dir =
-                std::env::temp_dir().join(format!("sinew-atomic-{tag}-{}-{n}", std::process::id()));
+            let dir = std::env::temp_dir().join(format!("sinew-atomic-{tag}-{}-{n}", std::process::id()));
             let _ = fs::remove_dir_all(&dir);
             fs::create_dir_all(&dir).expect("create temp dir");
             TempDir(dir)
@@ -122,12 +121,7 @@ mod tests {
         fn entries(&self) -> Vec<String> {
             let mut names: Vec<String> = fs::read_dir(&self.0)
                 .expect("read temp dir")
-                .map(|e| {
-                    e.expect("dir entry")
-                        .file_name()
-                        .to_string_lossy()
-                        .into_owned()
-                })
+                .map(|e| e.expect("dir entry").file_name().to_string_lossy().into_owned())
                 .collect();
             names.sort();
             names
@@ -243,10 +237,7 @@ mod tests {
         fs::write(&target, b"old").expect("seed");
         fs::set_permissions(&target, fs::Permissions::from_mode(0o600)).expect("chmod");
         write_atomic(&target, b"new").expect("write");
-        let mode = fs::metadata(&target)
-            .expect("metadata")
-            .permissions()
-            .mode();
+        let mode = fs::metadata(&target).expect("metadata").permissions().mode();
         assert_eq!(mode & 0o777, 0o600);
         assert_eq!(fs::read(&target).expect("read back"), b"new");
     }

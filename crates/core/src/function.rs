@@ -64,14 +64,10 @@ impl Function {
             )));
         }
         if x.iter().chain(y.iter()).any(|v| !v.is_finite()) {
-            return Err(ModelError::new(
-                "piecewise linear function has a non-finite point",
-            ));
+            return Err(ModelError::new("piecewise linear function has a non-finite point"));
         }
         if x.windows(2).any(|w| w[1] <= w[0]) {
-            return Err(ModelError::new(
-                "piecewise linear function x values must increase",
-            ));
+            return Err(ModelError::new("piecewise linear function x values must increase"));
         }
         Ok(Function::PiecewiseLinear { x, y })
     }

@@ -46,11 +46,7 @@ impl KinematicsData {
             body_pose: vec![Transform::IDENTITY; model.bodies.len()],
             coordinate_twist: vec![(DVec3::ZERO, DVec3::ZERO); model.coordinates.len()],
             joint_coordinates,
-            child_frame_inverse: model
-                .joints
-                .iter()
-                .map(|j| j.child_frame.inverse())
-                .collect(),
+            child_frame_inverse: model.joints.iter().map(|j| j.child_frame.inverse()).collect(),
         };
         let q = data.q.clone();
         update_kinematics(model, &mut data, &q);

@@ -36,11 +36,7 @@ impl Body {
     /// The inertia tensor about the centre of mass as a symmetric matrix.
     pub fn inertia_matrix(&self) -> DMat3 {
         let [xx, yy, zz, xy, xz, yz] = self.inertia;
-        DMat3::from_cols(
-            DVec3::new(xx, xy, xz),
-            DVec3::new(xy, yy, yz),
-            DVec3::new(xz, yz, zz),
-        )
+        DMat3::from_cols(DVec3::new(xx, xy, xz), DVec3::new(xy, yy, yz), DVec3::new(xz, yz, zz))
     }
 }
 
@@ -126,6 +122,11 @@ pub struct Coordinate {
     /// Whether the coordinate is locked at its default value.
     #[serde(default)]
     pub locked: bool,
+    /// For a torque-driven degree of freedom (no muscles): the largest generalized force (N·m
+    /// or N) its ideal actuator may exert; beyond it the excess counts as τ_ext. `None` when
+    /// the source gives no limit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub strength: Option<f64>,
 }
 
 impl Coordinate {
@@ -169,7 +170,7 @@ pub enum PathPointKind {
     /// (OpenSim `MovingPathPoint`). A component without a function keeps `location`'s value.
     Moving {
         /// `[x, y, z]` components: coordinate and function, or `None` for a fixed component.
-        components: [Option<(usize, Function)>; 3],
+        components: Box<[Option<(usize, Function)>; 3]>,
     },
 }
 
@@ -352,9 +353,7 @@ impl Model {
 
     /// Indices of the coordinates that are degrees of freedom (not set by a coupler).
     pub fn independent_coordinates(&self) -> Vec<usize> {
-        (0..self.coordinates.len())
-            .filter(|&i| !self.is_dependent(i))
-            .collect()
+        (0..self.coordinates.len()).filter(|&i| !self.is_dependent(i)).collect()
     }
 
     /// True when body `descendant` is `ancestor` or lies below it in the tree.
@@ -395,10 +394,7 @@ impl Model {
                 )));
             }
             if self.bodies[..i].iter().any(|o| o.name == b.name) {
-                return Err(ModelError::new(format!(
-                    "two bodies are named '{}'",
-                    b.name
-                )));
+                return Err(ModelError::new(format!("two bodies are named '{}'", b.name)));
             }
         }
         for (i, j) in self.joints.iter().enumerate() {
@@ -408,21 +404,18 @@ impl Model {
                     j.name, i, j.child
                 )));
             }
-            if let Some(p) = j.parent {
-                if p >= i {
-                    return Err(ModelError::new(format!(
-                        "joint '{}': parent body '{}' must come before child '{}'",
-                        j.name,
-                        self.bodies.get(p).map_or("?", |b| b.name.as_str()),
-                        self.bodies[i].name
-                    )));
-                }
+            if let Some(p) = j.parent
+                && p >= i
+            {
+                return Err(ModelError::new(format!(
+                    "joint '{}': parent body '{}' must come before child '{}'",
+                    j.name,
+                    self.bodies.get(p).map_or("?", |b| b.name.as_str()),
+                    self.bodies[i].name
+                )));
             }
             if !j.parent_frame.is_finite() || !j.child_frame.is_finite() {
-                return Err(ModelError::new(format!(
-                    "joint '{}': a frame is not finite",
-                    j.name
-                )));
+                return Err(ModelError::new(format!("joint '{}': a frame is not finite", j.name)));
             }
             for a in &j.axes {
                 if !a.axis.is_finite() || (a.axis.length() - 1.0).abs() > 1e-9 {
@@ -431,13 +424,13 @@ impl Model {
                         j.name, a.axis
                     )));
                 }
-                if let Some(c) = a.coordinate {
-                    if c >= nc || self.coordinates[c].joint != i {
-                        return Err(ModelError::new(format!(
-                            "joint '{}': a transform axis uses a coordinate of another joint",
-                            j.name
-                        )));
-                    }
+                if let Some(c) = a.coordinate
+                    && (c >= nc || self.coordinates[c].joint != i)
+                {
+                    return Err(ModelError::new(format!(
+                        "joint '{}': a transform axis uses a coordinate of another joint",
+                        j.name
+                    )));
                 }
             }
         }
@@ -541,9 +534,8 @@ impl Model {
 
     /// Reads a model in the project's JSON format.
     pub fn from_json_str(text: &str, source: &str) -> ModelResult<Model> {
-        let model: Model = serde_json::from_str(text).map_err(|e| {
-            ModelError::at(source, Some(e.line()), format!("not a Sinew model: {e}"))
-        })?;
+        let model: Model = serde_json::from_str(text)
+            .map_err(|e| ModelError::at(source, Some(e.line()), format!("not a Sinew model: {e}")))?;
         if model.format_version > MODEL_FORMAT_VERSION {
             return Err(ModelError::at(
                 source,

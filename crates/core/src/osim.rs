@@ -28,8 +28,7 @@ use crate::transform::Transform;
 /// Reads an `.osim` file.
 pub fn load_osim(path: &Path) -> ModelResult<Model> {
     let source = path.display().to_string();
-    let bytes = std::fs::read(path)
-        .map_err(|e| ModelError::at(&source, None, format!("cannot read: {e}")))?;
+    let bytes = std::fs::read(path).map_err(|e| ModelError::at(&source, None, format!("cannot read: {e}")))?;
     let text = String::from_utf8(bytes).map_err(|e| {
         ModelError::at(
             &source,
@@ -192,11 +191,7 @@ impl<'a, 'input> Reader<'a, 'input> {
             [x] => Ok(*x),
             _ => Err(self.err(
                 node,
-                format!(
-                    "<{}>: expected one number, found {}",
-                    node.tag_name().name(),
-                    v.len()
-                ),
+                format!("<{}>: expected one number, found {}", node.tag_name().name(), v.len()),
             )),
         }
     }
@@ -211,11 +206,7 @@ impl<'a, 'input> Reader<'a, 'input> {
             [x, y, z] => Ok(DVec3::new(*x, *y, *z)),
             _ => Err(self.err(
                 node,
-                format!(
-                    "<{}>: expected 3 numbers, found {}",
-                    node.tag_name().name(),
-                    v.len()
-                ),
+                format!("<{}>: expected 3 numbers, found {}", node.tag_name().name(), v.len()),
             )),
         }
     }
@@ -230,10 +221,7 @@ impl<'a, 'input> Reader<'a, 'input> {
             "false" | "0" | "no" => Ok(false),
             other => Err(self.err(
                 node,
-                format!(
-                    "<{}>: '{other}' is not true or false",
-                    node.tag_name().name()
-                ),
+                format!("<{}>: '{other}' is not true or false", node.tag_name().name()),
             )),
         }
     }
@@ -249,8 +237,7 @@ impl<'a, 'input> Reader<'a, 'input> {
                 .attribute("Version")
                 .and_then(|v| v.trim().parse::<u32>().ok())
                 .unwrap_or(40000);
-            let m = child(root, "Model")
-                .ok_or_else(|| self.err(root, "<OpenSimDocument> has no <Model>"))?;
+            let m = child(root, "Model").ok_or_else(|| self.err(root, "<OpenSimDocument> has no <Model>"))?;
             (version, m)
         } else if root.tag_name().name() == "Model" {
             (40000, root)
@@ -295,11 +282,11 @@ impl<'a, 'input> Reader<'a, 'input> {
                 continue;
             }
             raw_bodies.push(self.read_body(b, version)?);
-            if version < 30000 {
-                if let Some(jset) = child(b, "Joint") {
-                    for j in elements(jset) {
-                        raw_joints.push(self.read_joint_v3(j, &body_name)?);
-                    }
+            if version < 30000
+                && let Some(jset) = child(b, "Joint")
+            {
+                for j in elements(jset) {
+                    raw_joints.push(self.read_joint_v3(j, &body_name)?);
                 }
             }
         }
@@ -311,11 +298,7 @@ impl<'a, 'input> Reader<'a, 'input> {
 
         let (bodies, joint_of_body) = self.order_tree(&raw_bodies, &raw_joints, &ground_name)?;
         let body_names: Vec<String> = bodies.iter().map(|b| b.name.clone()).collect();
-        let body_index: HashMap<&str, usize> = body_names
-            .iter()
-            .enumerate()
-            .map(|(i, b)| (b.as_str(), i))
-            .collect();
+        let body_index: HashMap<&str, usize> = body_names.iter().enumerate().map(|(i, b)| (b.as_str(), i)).collect();
 
         // Coordinates in the source's order: joints in file order, coordinates within.
         let mut coordinates = Vec::new();
@@ -352,20 +335,14 @@ impl<'a, 'input> Reader<'a, 'input> {
                             ModelError::at(
                                 self.source,
                                 Some(a.line),
-                                format!(
-                                    "joint '{}': transform axis uses unknown coordinate '{cn}'",
-                                    rj.name
-                                ),
+                                format!("joint '{}': transform axis uses unknown coordinate '{cn}'", rj.name),
                             )
                         })?;
                         if coordinates[ci].joint != i {
                             return Err(ModelError::at(
                                 self.source,
                                 Some(a.line),
-                                format!(
-                                    "joint '{}': coordinate '{cn}' belongs to another joint",
-                                    rj.name
-                                ),
+                                format!("joint '{}': coordinate '{cn}' belongs to another joint", rj.name),
                             ));
                         }
                         Some(ci)
@@ -423,9 +400,7 @@ impl<'a, 'input> Reader<'a, 'input> {
         model.couplers = self.read_constraints(model_node, &coordinate_index)?;
         let force_set = child(model_node, "ForceSet");
         for f in set_objects(force_set) {
-            if let Some(m) =
-                self.read_force(f, &model, &body_index, &coordinate_index, &ground_name)?
-            {
+            if let Some(m) = self.read_force(f, &model, &body_index, &coordinate_index, &ground_name)? {
                 if model.muscle_index(&m.name).is_some() {
                     return Err(self.err(f, format!("muscle '{}' is defined twice", m.name)));
                 }
@@ -470,10 +445,7 @@ impl<'a, 'input> Reader<'a, 'input> {
         if let Some(first) = set_objects(child(model_node, "ComponentSet")).first() {
             return Err(self.err(
                 *first,
-                format!(
-                    "model component <{}> is not supported",
-                    first.tag_name().name()
-                ),
+                format!("model component <{}> is not supported", first.tag_name().name()),
             ));
         }
         if let Some(first) = set_objects(child(model_node, "ContactGeometrySet")).first() {
@@ -499,12 +471,12 @@ impl<'a, 'input> Reader<'a, 'input> {
             match v.len() {
                 6 => [v[0], v[1], v[2], v[3], v[4], v[5]],
                 3 => [v[0], v[1], v[2], 0.0, 0.0, 0.0],
-                n => return Err(self.err(
-                    node,
-                    format!(
-                        "body '{name}': <inertia> needs 6 numbers (xx yy zz xy xz yz), found {n}"
-                    ),
-                )),
+                n => {
+                    return Err(self.err(
+                        node,
+                        format!("body '{name}': <inertia> needs 6 numbers (xx yy zz xy xz yz), found {n}"),
+                    ));
+                }
             }
         } else {
             let mut out = [0.0; 6];
@@ -532,10 +504,10 @@ impl<'a, 'input> Reader<'a, 'input> {
                     }
                 }
             }
-        } else if let Some(vis) = child(b, "VisibleObject") {
-            if let Some(files) = child(vis, "geometry_files") {
-                meshes.extend(self.text(files).split_whitespace().map(str::to_string));
-            }
+        } else if let Some(vis) = child(b, "VisibleObject")
+            && let Some(files) = child(vis, "geometry_files")
+        {
+            meshes.extend(self.text(files).split_whitespace().map(str::to_string));
         }
         Ok(RawBody {
             name,
@@ -547,12 +519,7 @@ impl<'a, 'input> Reader<'a, 'input> {
     }
 
     /// Resolves a frame path of a 4.x joint to (body name, offset of the frame in that body).
-    fn resolve_frame(
-        &self,
-        joint: Node<'a, 'input>,
-        path: &str,
-        depth: usize,
-    ) -> ModelResult<(String, Transform)> {
+    fn resolve_frame(&self, joint: Node<'a, 'input>, path: &str, depth: usize) -> ModelResult<(String, Transform)> {
         let leaf = last_component(path);
         if depth > 8 {
             return Err(self.err(joint, format!("offset frame '{leaf}' refers to itself")));
@@ -561,14 +528,9 @@ impl<'a, 'input> Reader<'a, 'input> {
             for f in elements(frames) {
                 if name_of(f) == leaf {
                     if f.tag_name().name() != "PhysicalOffsetFrame" {
-                        return Err(self.err(
-                            f,
-                            format!("frame type <{}> is not supported", f.tag_name().name()),
-                        ));
+                        return Err(self.err(f, format!("frame type <{}> is not supported", f.tag_name().name())));
                     }
-                    let parent = child(f, "socket_parent")
-                        .map(|p| self.text(p))
-                        .unwrap_or("");
+                    let parent = child(f, "socket_parent").map(|p| self.text(p)).unwrap_or("");
                     let translation = self.child_vec3(f, "translation")?.unwrap_or(DVec3::ZERO);
                     let orientation = self.child_vec3(f, "orientation")?.unwrap_or(DVec3::ZERO);
                     let (body, base) = self.resolve_frame(joint, parent, depth + 1)?;
@@ -584,12 +546,8 @@ impl<'a, 'input> Reader<'a, 'input> {
 
     fn read_joint_v4(&self, j: Node<'a, 'input>) -> ModelResult<RawJoint<'a, 'input>> {
         let name = name_of(j);
-        let parent_path = child(j, "socket_parent_frame")
-            .map(|n| self.text(n))
-            .unwrap_or("");
-        let child_path = child(j, "socket_child_frame")
-            .map(|n| self.text(n))
-            .unwrap_or("");
+        let parent_path = child(j, "socket_parent_frame").map(|n| self.text(n)).unwrap_or("");
+        let child_path = child(j, "socket_child_frame").map(|n| self.text(n)).unwrap_or("");
         if parent_path.is_empty() || child_path.is_empty() {
             return Err(self.err(
                 j,
@@ -599,11 +557,7 @@ impl<'a, 'input> Reader<'a, 'input> {
         let (parent, parent_frame) = self.resolve_frame(j, parent_path, 0)?;
         let (child_body, child_frame) = self.resolve_frame(j, child_path, 0)?;
         let coordinates: Vec<Node> = child(j, "coordinates")
-            .map(|c| {
-                elements(c)
-                    .filter(|n| n.tag_name().name() == "Coordinate")
-                    .collect()
-            })
+            .map(|c| elements(c).filter(|n| n.tag_name().name() == "Coordinate").collect())
             .unwrap_or_default();
         let axes = self.read_joint_axes(j, &name, &coordinates)?;
         Ok(RawJoint {
@@ -619,11 +573,7 @@ impl<'a, 'input> Reader<'a, 'input> {
         })
     }
 
-    fn read_joint_v3(
-        &self,
-        j: Node<'a, 'input>,
-        body_name: &str,
-    ) -> ModelResult<RawJoint<'a, 'input>> {
+    fn read_joint_v3(&self, j: Node<'a, 'input>, body_name: &str) -> ModelResult<RawJoint<'a, 'input>> {
         let name = name_of(j);
         let parent = child(j, "parent_body")
             .map(|n| self.text(n).to_string())
@@ -632,16 +582,12 @@ impl<'a, 'input> Reader<'a, 'input> {
             return Err(self.err(j, format!("joint '{name}': no <parent_body>")));
         }
         let v = |tag: &str| self.child_vec3(j, tag).map(|o| o.unwrap_or(DVec3::ZERO));
-        let parent_frame =
-            Transform::from_xyz_body_fixed(v("orientation_in_parent")?, v("location_in_parent")?);
+        let parent_frame = Transform::from_xyz_body_fixed(v("orientation_in_parent")?, v("location_in_parent")?);
         let child_frame = Transform::from_xyz_body_fixed(v("orientation")?, v("location")?);
-        if let Some(r) = child(j, "reverse") {
-            if self.boolean(r)? {
-                return Err(self.err(
-                    r,
-                    format!("joint '{name}': reversed joints are not supported"),
-                ));
-            }
+        if let Some(r) = child(j, "reverse")
+            && self.boolean(r)?
+        {
+            return Err(self.err(r, format!("joint '{name}': reversed joints are not supported")));
         }
         let coordinates: Vec<Node> = set_objects(child(j, "CoordinateSet"));
         let axes = self.read_joint_axes(j, &name, &coordinates)?;
@@ -734,20 +680,22 @@ impl<'a, 'input> Reader<'a, 'input> {
         } else if axis_name.starts_with("translation") {
             AxisKind::Translation
         } else {
-            return Err(self.err(ta, format!("joint '{joint}': transform axis '{axis_name}' is neither rotationN nor translationN")));
+            return Err(self.err(
+                ta,
+                format!("joint '{joint}': transform axis '{axis_name}' is neither rotationN nor translationN"),
+            ));
         };
         let coords: Vec<&str> = child(ta, "coordinates")
             .map(|c| self.text(c).split_whitespace().collect())
             .unwrap_or_default();
         if coords.len() > 1 {
-            return Err(self.err(ta, format!("joint '{joint}', axis '{axis_name}': functions of several coordinates are not supported")));
-        }
-        let axis_node = child(ta, "axis").ok_or_else(|| {
-            self.err(
+            return Err(self.err(
                 ta,
-                format!("joint '{joint}', axis '{axis_name}': no <axis>"),
-            )
-        })?;
+                format!("joint '{joint}', axis '{axis_name}': functions of several coordinates are not supported"),
+            ));
+        }
+        let axis_node =
+            child(ta, "axis").ok_or_else(|| self.err(ta, format!("joint '{joint}', axis '{axis_name}': no <axis>")))?;
         let axis = self.vec3(axis_node)?;
         let function = match self.find_function(ta)? {
             Some(f) => f,
@@ -786,10 +734,10 @@ impl<'a, 'input> Reader<'a, 'input> {
             if UNSUPPORTED_FUNCTION_TAGS.contains(&tag) {
                 return Err(self.err(c, format!("function type <{tag}> is not supported")));
             }
-            if tag == "function" {
-                if let Some(f) = self.find_function(c)? {
-                    return Ok(Some(f));
-                }
+            if tag == "function"
+                && let Some(f) = self.find_function(c)?
+            {
+                return Ok(Some(f));
             }
         }
         Ok(None)
@@ -822,14 +770,8 @@ impl<'a, 'input> Reader<'a, 'input> {
                 }
             }
             "SimmSpline" | "NaturalCubicSpline" | "PiecewiseLinearFunction" => {
-                let x = child(f, "x")
-                    .map(|c| self.numbers(c))
-                    .transpose()?
-                    .unwrap_or_default();
-                let y = child(f, "y")
-                    .map(|c| self.numbers(c))
-                    .transpose()?
-                    .unwrap_or_default();
+                let x = child(f, "x").map(|c| self.numbers(c)).transpose()?.unwrap_or_default();
+                let y = child(f, "y").map(|c| self.numbers(c)).transpose()?.unwrap_or_default();
                 if tag == "PiecewiseLinearFunction" {
                     Function::piecewise_linear(x, y).map_err(at)
                 } else {
@@ -870,7 +812,12 @@ impl<'a, 'input> Reader<'a, 'input> {
             Some(s) if s == "rotational" => MotionType::Rotational,
             Some(s) if s == "translational" => MotionType::Translational,
             Some(s) if s == "coupled" => MotionType::Coupled,
-            Some(s) => return Err(self.err(c, format!("coordinate '{name}': motion_type '{s}' is not rotational, translational or coupled"))),
+            Some(s) => {
+                return Err(self.err(
+                    c,
+                    format!("coordinate '{name}': motion_type '{s}' is not rotational, translational or coupled"),
+                ));
+            }
         };
         let default_value = self.child_number(c, "default_value")?.unwrap_or(0.0);
         let default_speed = self.child_number(c, "default_speed_value")?.unwrap_or(0.0);
@@ -888,10 +835,7 @@ impl<'a, 'input> Reader<'a, 'input> {
                     _ => {
                         return Err(self.err(
                             r,
-                            format!(
-                                "coordinate '{name}': <range> needs 2 numbers, found {}",
-                                v.len()
-                            ),
+                            format!("coordinate '{name}': <range> needs 2 numbers, found {}", v.len()),
                         ));
                     }
                 }
@@ -907,6 +851,7 @@ impl<'a, 'input> Reader<'a, 'input> {
             range,
             clamped: self.child_bool(c, "clamped")?.unwrap_or(false),
             locked: self.child_bool(c, "locked")?.unwrap_or(false),
+            strength: None,
         })
     }
 
@@ -941,19 +886,13 @@ impl<'a, 'input> Reader<'a, 'input> {
             let ci = *by_name.get(j.child.as_str()).ok_or_else(|| {
                 self.err(
                     j.node,
-                    format!(
-                        "joint '{}': child frame is on unknown body '{}'",
-                        j.name, j.child
-                    ),
+                    format!("joint '{}': child frame is on unknown body '{}'", j.name, j.child),
                 )
             })?;
             if j.parent != ground && !by_name.contains_key(j.parent.as_str()) {
                 return Err(self.err(
                     j.node,
-                    format!(
-                        "joint '{}': parent frame is on unknown body '{}'",
-                        j.name, j.parent
-                    ),
+                    format!("joint '{}': parent frame is on unknown body '{}'", j.name, j.parent),
                 ));
             }
             if let Some(other) = joint_of[ci] {
@@ -968,10 +907,7 @@ impl<'a, 'input> Reader<'a, 'input> {
             return Err(ModelError::at(
                 self.source,
                 None,
-                format!(
-                    "body '{}' has no joint connecting it to the model",
-                    bodies[b].name
-                ),
+                format!("body '{}' has no joint connecting it to the model", bodies[b].name),
             ));
         }
         // Breadth-first from ground, keeping file order among siblings.
@@ -1027,20 +963,23 @@ impl<'a, 'input> Reader<'a, 'input> {
                 continue;
             }
             if tag != "CoordinateCouplerConstraint" {
-                return Err(self.err(c, format!("constraint <{tag} name=\"{}\"> is not supported (only CoordinateCouplerConstraint)", name_of(c))));
+                return Err(self.err(
+                    c,
+                    format!(
+                        "constraint <{tag} name=\"{}\"> is not supported (only CoordinateCouplerConstraint)",
+                        name_of(c)
+                    ),
+                ));
             }
             let name = name_of(c);
             let lookup = |tag: &str| -> ModelResult<usize> {
-                let node = child(c, tag)
-                    .ok_or_else(|| self.err(c, format!("coupler '{name}': no <{tag}>")))?;
+                let node = child(c, tag).ok_or_else(|| self.err(c, format!("coupler '{name}': no <{tag}>")))?;
                 let names: Vec<&str> = self.text(node).split_whitespace().collect();
                 match names.as_slice() {
-                    [one] => coords.get(*one).copied().ok_or_else(|| {
-                        self.err(
-                            node,
-                            format!("coupler '{name}': unknown coordinate '{one}'"),
-                        )
-                    }),
+                    [one] => coords
+                        .get(*one)
+                        .copied()
+                        .ok_or_else(|| self.err(node, format!("coupler '{name}': unknown coordinate '{one}'"))),
                     _ => Err(self.err(
                         node,
                         format!("coupler '{name}': <{tag}> must name exactly one coordinate"),
@@ -1049,12 +988,8 @@ impl<'a, 'input> Reader<'a, 'input> {
             };
             let independent = lookup("independent_coordinate_names")?;
             let dependent = lookup("dependent_coordinate_name")?;
-            let fnode = child(c, "coupled_coordinates_function").ok_or_else(|| {
-                self.err(
-                    c,
-                    format!("coupler '{name}': no <coupled_coordinates_function>"),
-                )
-            })?;
+            let fnode = child(c, "coupled_coordinates_function")
+                .ok_or_else(|| self.err(c, format!("coupler '{name}': no <coupled_coordinates_function>")))?;
             let function = self
                 .find_function(fnode)?
                 .ok_or_else(|| self.err(fnode, format!("coupler '{name}': no function")))?;
@@ -1080,10 +1015,7 @@ impl<'a, 'input> Reader<'a, 'input> {
     ) -> ModelResult<Option<Muscle>> {
         let tag = f.tag_name().name();
         let name = name_of(f);
-        let enabled = match (
-            self.child_bool(f, "appliesForce")?,
-            self.child_bool(f, "isDisabled")?,
-        ) {
+        let enabled = match (self.child_bool(f, "appliesForce")?, self.child_bool(f, "isDisabled")?) {
             (Some(a), _) => a,
             (None, Some(d)) => !d,
             (None, None) => true,
@@ -1109,35 +1041,28 @@ impl<'a, 'input> Reader<'a, 'input> {
                 .ok_or_else(|| self.err(f, format!("muscle '{name}': no <{field}>")))?;
             if v <= 0.0 {
                 let node = child(f, field).unwrap_or(f);
-                return Err(self.err(
-                    node,
-                    format!("muscle '{name}': <{field}> must be positive, is {v}"),
-                ));
+                return Err(self.err(node, format!("muscle '{name}': <{field}> must be positive, is {v}")));
             }
             Ok(v)
         };
         let max_isometric_force = required("max_isometric_force")?;
         let optimal_fiber_length = required("optimal_fiber_length")?;
         let tendon_slack_length = required("tendon_slack_length")?;
-        let pennation_angle_at_optimal = self
-            .child_number(f, "pennation_angle_at_optimal")?
-            .unwrap_or(0.0);
+        let pennation_angle_at_optimal = self.child_number(f, "pennation_angle_at_optimal")?.unwrap_or(0.0);
         if !(0.0..std::f64::consts::FRAC_PI_2).contains(&pennation_angle_at_optimal) {
-            return Err(self.err(f, format!("muscle '{name}': pennation_angle_at_optimal {pennation_angle_at_optimal} is outside [0, π/2)")));
+            return Err(self.err(
+                f,
+                format!("muscle '{name}': pennation_angle_at_optimal {pennation_angle_at_optimal} is outside [0, π/2)"),
+            ));
         }
-        let max_contraction_velocity = self
-            .child_number(f, "max_contraction_velocity")?
-            .unwrap_or(10.0);
+        let max_contraction_velocity = self.child_number(f, "max_contraction_velocity")?.unwrap_or(10.0);
 
         let mut parameters = BTreeMap::new();
         let mut curves = BTreeMap::new();
         for c in elements(f) {
             let ctag = c.tag_name().name();
             if MUSCLE_CORE_FIELDS.contains(&ctag)
-                || matches!(
-                    ctag,
-                    "GeometryPath" | "appliesForce" | "isDisabled" | "name"
-                )
+                || matches!(ctag, "GeometryPath" | "appliesForce" | "isDisabled" | "name")
             {
                 continue;
             }
@@ -1163,8 +1088,7 @@ impl<'a, 'input> Reader<'a, 'input> {
             }
         }
 
-        let gp = child(f, "GeometryPath")
-            .ok_or_else(|| self.err(f, format!("muscle '{name}': no <GeometryPath>")))?;
+        let gp = child(f, "GeometryPath").ok_or_else(|| self.err(f, format!("muscle '{name}': no <GeometryPath>")))?;
         if let Some(first) = set_objects(child(gp, "PathWrapSet")).first() {
             return Err(self.err(
                 *first,
@@ -1182,10 +1106,7 @@ impl<'a, 'input> Reader<'a, 'input> {
         if path.len() < 2 {
             return Err(self.err(
                 gp,
-                format!(
-                    "muscle '{name}': a path needs at least 2 points, has {}",
-                    path.len()
-                ),
+                format!("muscle '{name}': a path needs at least 2 points, has {}", path.len()),
             ));
         }
         Ok(Some(Muscle {
@@ -1222,9 +1143,7 @@ impl<'a, 'input> Reader<'a, 'input> {
         if body_name == ground {
             return Err(self.err(
                 p,
-                format!(
-                    "muscle '{muscle}', point '{name}': points fixed in ground are not supported"
-                ),
+                format!("muscle '{muscle}', point '{name}': points fixed in ground are not supported"),
             ));
         }
         let body = *bodies.get(body_name).ok_or_else(|| {
@@ -1244,9 +1163,7 @@ impl<'a, 'input> Reader<'a, 'input> {
                     return coords.get(cname).copied().map(Some).ok_or_else(|| {
                         self.err(
                             c,
-                            format!(
-                                "muscle '{muscle}', point '{name}': unknown coordinate '{cname}'"
-                            ),
+                            format!("muscle '{muscle}', point '{name}': unknown coordinate '{cname}'"),
                         )
                     });
                 }
@@ -1256,11 +1173,14 @@ impl<'a, 'input> Reader<'a, 'input> {
         let kind = match tag {
             "PathPoint" => PathPointKind::Fixed,
             "ConditionalPathPoint" => {
-                let coordinate = coordinate(&["socket_coordinate", "coordinate"])?
-                    .ok_or_else(|| self.err(p, format!("muscle '{muscle}', point '{name}': conditional point without a coordinate")))?;
-                let rnode = child(p, "range").ok_or_else(|| {
-                    self.err(p, format!("muscle '{muscle}', point '{name}': no <range>"))
+                let coordinate = coordinate(&["socket_coordinate", "coordinate"])?.ok_or_else(|| {
+                    self.err(
+                        p,
+                        format!("muscle '{muscle}', point '{name}': conditional point without a coordinate"),
+                    )
                 })?;
+                let rnode = child(p, "range")
+                    .ok_or_else(|| self.err(p, format!("muscle '{muscle}', point '{name}': no <range>")))?;
                 let r = self.numbers(rnode)?;
                 let range = match r.as_slice() {
                     [lo, hi] => [*lo, *hi],
@@ -1281,31 +1201,34 @@ impl<'a, 'input> Reader<'a, 'input> {
                     let Some(func) = self.find_function(fnode)? else {
                         continue;
                     };
-                    let c = coordinate(&[
-                        &format!("socket_{axis}_coordinate"),
-                        &format!("{axis}_coordinate"),
-                    ])?;
+                    let c = coordinate(&[&format!("socket_{axis}_coordinate"), &format!("{axis}_coordinate")])?;
                     match c {
                         Some(ci) => components[k] = Some((ci, func)),
                         None if func.is_constant() => {}
-                        None => return Err(self.err(fnode, format!("muscle '{muscle}', point '{name}': {axis}_location has no coordinate"))),
+                        None => {
+                            return Err(self.err(
+                                fnode,
+                                format!("muscle '{muscle}', point '{name}': {axis}_location has no coordinate"),
+                            ));
+                        }
                     }
                 }
                 let mut location = location;
                 for (k, comp) in components.iter().enumerate() {
-                    if comp.is_none() {
-                        if let Some(fnode) = child(p, &format!("{}_location", ["x", "y", "z"][k])) {
-                            if let Some(func) = self.find_function(fnode)? {
-                                location[k] = func.value(0.0);
-                            }
-                        }
+                    if comp.is_none()
+                        && let Some(fnode) = child(p, &format!("{}_location", ["x", "y", "z"][k]))
+                        && let Some(func) = self.find_function(fnode)?
+                    {
+                        location[k] = func.value(0.0);
                     }
                 }
                 return Ok(PathPoint {
                     name,
                     body,
                     location,
-                    kind: PathPointKind::Moving { components },
+                    kind: PathPointKind::Moving {
+                        components: Box::new(components),
+                    },
                 });
             }
             other => {
@@ -1331,11 +1254,7 @@ fn infer_motion_type(joint: &Joint, coordinate: usize) -> MotionType {
     let mut rotation_linear = false;
     let mut rotation_other = false;
     let mut translation = false;
-    for a in joint
-        .axes
-        .iter()
-        .filter(|a| a.coordinate == Some(coordinate))
-    {
+    for a in joint.axes.iter().filter(|a| a.coordinate == Some(coordinate)) {
         match (a.kind, &a.function) {
             (AxisKind::Rotation, Function::Linear { .. }) => rotation_linear = true,
             (AxisKind::Rotation, _) => rotation_other = true,

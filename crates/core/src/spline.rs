@@ -67,15 +67,8 @@ impl CubicSpline {
             )));
         }
         if let Some(i) = x.iter().chain(y.iter()).position(|v| !v.is_finite()) {
-            let (which, k) = if i < x.len() {
-                ("x", i)
-            } else {
-                ("y", i - x.len())
-            };
-            return Err(ModelError::new(format!(
-                "spline {which} value {} is not finite",
-                k + 1
-            )));
+            let (which, k) = if i < x.len() { ("x", i) } else { ("y", i - x.len()) };
+            return Err(ModelError::new(format!("spline {which} value {} is not finite", k + 1)));
         }
         if let Some(i) = x.windows(2).position(|w| w[1] < w[0]) {
             return Err(ModelError::new(format!(
@@ -143,8 +136,7 @@ impl CubicSpline {
             c[i] = (c[i] - d[i] * c[i + 1]) / b[i];
         }
         // Polynomial coefficients.
-        b[last] =
-            (y[last] - y[last - 1]) / d[last - 1] + d[last - 1] * (c[last - 1] + 2.0 * c[last]);
+        b[last] = (y[last] - y[last - 1]) / d[last - 1] + d[last - 1] * (c[last - 1] + 2.0 * c[last]);
         for i in 0..last {
             b[i] = (y[i + 1] - y[i]) / d[i] - d[i] * (c[i + 1] + 2.0 * c[i]);
             d[i] = (c[i + 1] - c[i]) / d[i];
@@ -173,11 +165,7 @@ impl CubicSpline {
             return (self.y[0] + (x - self.x[0]) * self.b[0], self.b[0], 0.0);
         }
         if x > self.x[last] {
-            return (
-                self.y[last] + (x - self.x[last]) * self.b[last],
-                self.b[last],
-                0.0,
-            );
+            return (self.y[last] + (x - self.x[last]) * self.b[last], self.b[last], 0.0);
         }
         if (x - self.x[0]).abs() < END_TOLERANCE {
             return (self.y[0], self.b[0], 2.0 * self.c[0]);
@@ -212,14 +200,15 @@ mod tests {
     use super::*;
 
     #[test]
+    #[allow(clippy::approx_constant)] // knot values copied from gait2392, not π/3
     fn interpolates_every_knot() {
         let x = vec![
-            -2.0944, -1.74533, -1.39626, -1.0472, -0.698132, -0.349066, -0.174533, 0.197344,
-            0.337395, 0.490178, 1.52146, 2.0944,
+            -2.0944, -1.74533, -1.39626, -1.0472, -0.698132, -0.349066, -0.174533, 0.197344, 0.337395, 0.490178,
+            1.52146, 2.0944,
         ];
         let y = vec![
-            -0.0032, 0.00179, 0.00411, 0.0041, 0.00212, -0.001, -0.0031, -0.005227, -0.005435,
-            -0.005574, -0.005435, -0.00525,
+            -0.0032, 0.00179, 0.00411, 0.0041, 0.00212, -0.001, -0.0031, -0.005227, -0.005435, -0.005574, -0.005435,
+            -0.00525,
         ];
         let s = CubicSpline::new(x.clone(), y.clone()).unwrap();
         for (xi, yi) in x.iter().zip(&y) {
@@ -245,21 +234,14 @@ mod tests {
 
     #[test]
     fn derivatives_match_finite_differences() {
-        let x = vec![
-            -5.0, 0.998, 0.999, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.601, 1.602, 5.0,
-        ];
-        let y = vec![
-            0.0, 0.0, 0.0, 0.0, 0.035, 0.12, 0.26, 0.55, 1.17, 2.0, 2.0, 2.0, 2.0,
-        ];
+        let x = vec![-5.0, 0.998, 0.999, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.601, 1.602, 5.0];
+        let y = vec![0.0, 0.0, 0.0, 0.0, 0.035, 0.12, 0.26, 0.55, 1.17, 2.0, 2.0, 2.0, 2.0];
         let s = CubicSpline::new(x, y).unwrap();
         let h = 1e-6;
         for i in 0..200 {
             let v = 0.9 + 0.8 * (i as f64 + 0.37) / 200.0;
             let fd = (s.value(v + h) - s.value(v - h)) / (2.0 * h);
-            assert!(
-                (s.evaluate(v).1 - fd).abs() < 1e-5 * (1.0 + fd.abs()),
-                "at {v}"
-            );
+            assert!((s.evaluate(v).1 - fd).abs() < 1e-5 * (1.0 + fd.abs()), "at {v}");
         }
     }
 

@@ -37,14 +37,7 @@ const LABELS_IN_MESSAGES: usize = 5;
 
 /// Header keys that are regenerated on write and so never kept as metadata
 /// (compared case-insensitively).
-const RESERVED_KEYS: [&str; 6] = [
-    "version",
-    "nrows",
-    "ncolumns",
-    "indegrees",
-    "datarows",
-    "datacolumns",
-];
+const RESERVED_KEYS: [&str; 6] = ["version", "nrows", "ncolumns", "indegrees", "datarows", "datacolumns"];
 
 /// A storage file that could not be read, parsed or written.
 ///
@@ -75,12 +68,7 @@ pub struct StorageWarning {
 }
 
 /// Writes `source:line: message`, leaving out the parts that are absent.
-fn fmt_located(
-    f: &mut fmt::Formatter<'_>,
-    source: &str,
-    line: Option<usize>,
-    message: &str,
-) -> fmt::Result {
+fn fmt_located(f: &mut fmt::Formatter<'_>, source: &str, line: Option<usize>, message: &str) -> fmt::Result {
     match (source.is_empty(), line) {
         (false, Some(line)) => write!(f, "{source}:{line}: {message}"),
         (false, None) => write!(f, "{source}: {message}"),
@@ -191,18 +179,13 @@ impl Storage {
     /// text, or is malformed (see [`Storage::parse`]).
     pub fn read_with_warnings(path: &Path) -> Result<(Storage, Vec<StorageWarning>), StorageError> {
         let source = path.display().to_string();
-        let bytes = std::fs::read(path)
-            .map_err(|e| StorageError::new(&source, None, format!("cannot read file: {e}")))?;
+        let bytes =
+            std::fs::read(path).map_err(|e| StorageError::new(&source, None, format!("cannot read file: {e}")))?;
         let text = std::str::from_utf8(&bytes).map_err(|e| {
             let bad = e.valid_up_to();
             let before = &bytes[..bad];
             let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
-            let column = bad
-                - before
-                    .iter()
-                    .rposition(|&b| b == b'\n')
-                    .map_or(0, |i| i + 1)
-                + 1;
+            let column = bad - before.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1) + 1;
             let byte = bytes.get(bad).copied().unwrap_or(0);
             StorageError::new(
                 &source,
@@ -301,10 +284,7 @@ impl Storage {
                 return Err(StorageError::new(
                     source,
                     Some(line_no),
-                    format!(
-                        "time '{}' is not a finite number",
-                        shorten(trimmed_first(trimmed))
-                    ),
+                    format!("time '{}' is not a finite number", shorten(trimmed_first(trimmed))),
                 ));
             }
             if let Some((prev, prev_line)) = previous_time
@@ -315,9 +295,7 @@ impl Storage {
                     warnings.push(StorageWarning::new(
                         source,
                         Some(line_no),
-                        format!(
-                            "time {time} does not increase (previous row, line {prev_line}, has time {prev})"
-                        ),
+                        format!("time {time} does not increase (previous row, line {prev_line}, has time {prev})"),
                     ));
                 }
             }
@@ -404,9 +382,7 @@ impl Storage {
 
     /// All values of the data column labelled `label`, if there is one.
     pub fn column_by_label(&self, label: &str) -> Option<&[f64]> {
-        self.columns
-            .get(self.column_index(label)?)
-            .map(Vec::as_slice)
+        self.columns.get(self.column_index(label)?).map(Vec::as_slice)
     }
 
     /// The data values of `row` (without its time), one per label.
@@ -415,11 +391,7 @@ impl Storage {
     ///
     /// If `row` is out of range (`row >= n_rows()`).
     pub fn row(&self, row: usize) -> Vec<f64> {
-        assert!(
-            row < self.n_rows(),
-            "row {row} out of range ({} rows)",
-            self.n_rows()
-        );
+        assert!(row < self.n_rows(), "row {row} out of range ({} rows)", self.n_rows());
         (0..self.labels.len())
             .map(|col| self.get(row, col).unwrap_or(f64::NAN))
             .collect()
@@ -491,11 +463,7 @@ impl Storage {
             out.push_str(name.trim());
             out.push('\n');
         }
-        let degrees = if self.in_degrees == Some(true) {
-            "yes"
-        } else {
-            "no"
-        };
+        let degrees = if self.in_degrees == Some(true) { "yes" } else { "no" };
         // Writing to a String cannot fail.
         let _ = write!(
             out,
@@ -539,13 +507,8 @@ impl Storage {
     ///
     /// When the file cannot be written; the OS error is included.
     pub fn write(&self, path: &Path) -> Result<(), StorageError> {
-        write_atomic(path, self.to_sto_string().as_bytes()).map_err(|e| {
-            StorageError::new(
-                &path.display().to_string(),
-                None,
-                format!("cannot write file: {e}"),
-            )
-        })
+        write_atomic(path, self.to_sto_string().as_bytes())
+            .map_err(|e| StorageError::new(&path.display().to_string(), None, format!("cannot write file: {e}")))
     }
 
     /// Restores the shape invariant (one column per label, one value per row)
@@ -601,14 +564,7 @@ fn parse_header<'a>(
         }
         let is_first = std::mem::take(&mut first);
         if let Some((key, value)) = line.split_once('=') {
-            header_entry(
-                &mut header,
-                key.trim(),
-                value.trim(),
-                line_no,
-                source,
-                warnings,
-            );
+            header_entry(&mut header, key.trim(), value.trim(), line_no, source, warnings);
         } else if let Some((key, value)) = simm_entry(line) {
             header_entry(&mut header, key, &value, line_no, source, warnings);
         } else if is_first {
@@ -653,10 +609,7 @@ fn header_entry(
                     warnings.push(StorageWarning::new(
                         source,
                         Some(line_no),
-                        format!(
-                            "inDegrees '{}' is neither yes nor no; ignored",
-                            shorten(value)
-                        ),
+                        format!("inDegrees '{}' is neither yes nor no; ignored", shorten(value)),
                     ));
                     None
                 }
@@ -689,10 +642,7 @@ fn simm_entry(line: &str) -> Option<(&'static str, String)> {
 /// spaces), else on runs of whitespace. Empty fields are dropped.
 fn split_labels(line: &str) -> Vec<&str> {
     if line.contains('\t') {
-        line.split('\t')
-            .map(str::trim)
-            .filter(|s| !s.is_empty())
-            .collect()
+        line.split('\t').map(str::trim).filter(|s| !s.is_empty()).collect()
     } else {
         line.split_whitespace().collect()
     }
@@ -832,10 +782,7 @@ time\tknee\thip
     /// Asserts that `message` contains every one of `parts`.
     fn assert_mentions(message: &str, parts: &[&str]) {
         for part in parts {
-            assert!(
-                message.contains(part),
-                "{message:?} does not mention {part:?}"
-            );
+            assert!(message.contains(part), "{message:?} does not mention {part:?}");
         }
     }
 
@@ -994,10 +941,7 @@ time\tknee\thip
     fn missing_time_column_is_an_error_listing_labels() {
         let e = parse_err("endheader\n\nknee\thip\tankle\ta\tb\tc\td\n1\t2\t3\t4\t5\t6\t7\n");
         assert_eq!(e.line, Some(3));
-        assert_mentions(
-            &e.message,
-            &["no time column", "'knee', 'hip', 'ankle', 'a', 'b', ..."],
-        );
+        assert_mentions(&e.message, &["no time column", "'knee', 'hip', 'ankle', 'a', 'b', ..."]);
         assert!(!e.message.contains("'c'"), "{}", e.message);
         // `time` that is not first does not count either.
         let e = parse_err("endheader\nx\ttime\n1\t2\n");
@@ -1008,10 +952,7 @@ time\tknee\thip
     fn duplicate_label_is_an_error_naming_both_columns() {
         let e = parse_err("h\nendheader\ntime\tknee\thip\tknee\n0\t1\t2\t3\n");
         assert_eq!(e.line, Some(3));
-        assert_mentions(
-            &e.message,
-            &["duplicate column label 'knee'", "columns 2 and 4"],
-        );
+        assert_mentions(&e.message, &["duplicate column label 'knee'", "columns 2 and 4"]);
         let e = parse_err("endheader\ntime\ta\ttime\n0\t1\t2\n");
         assert_mentions(&e.message, &["'time'", "columns 1 and 3"]);
     }
@@ -1020,18 +961,12 @@ time\tknee\thip
     fn short_and_long_rows_are_errors() {
         let e = parse_err("endheader\ntime\ta\tb\n0\t1\t2\n0.1\t1\n0.2\t1\t2\n");
         assert_eq!(e.line, Some(4));
-        assert_mentions(
-            &e.message,
-            &["expected 3 values", "time + 2 columns", "got 2"],
-        );
+        assert_mentions(&e.message, &["expected 3 values", "time + 2 columns", "got 2"]);
         assert!(!e.message.contains("truncated"), "{}", e.message);
         let e = parse_err("endheader\ntime\ta\tb\n0\t1\t2\t3\n");
         assert_eq!(e.line, Some(3));
         assert_mentions(&e.message, &["expected 3 values", "got 4"]);
-        assert_eq!(
-            e.to_string(),
-            "test.sto:3: expected 3 values (time + 2 columns), got 4"
-        );
+        assert_eq!(e.to_string(), "test.sto:3: expected 3 values (time + 2 columns), got 4");
     }
 
     #[test]
@@ -1051,10 +986,7 @@ time\tknee\thip
     fn bad_value_is_an_error_naming_column_and_text() {
         let e = parse_err("x\nendheader\ntime\tknee\thip\n0\t1\t2\n0.1\t1\tabc\n");
         assert_eq!(e.line, Some(5));
-        assert_mentions(
-            &e.message,
-            &["column 'hip' (column 3)", "'abc' is not a number"],
-        );
+        assert_mentions(&e.message, &["column 'hip' (column 3)", "'abc' is not a number"]);
         let e = parse_err("endheader\ntime\tknee\n0,5\t1\n");
         assert_eq!(e.line, Some(3));
         assert_mentions(&e.message, &["'time'", "'0,5'"]);
@@ -1130,14 +1062,8 @@ time\tknee\thip
     fn display_formats() {
         let e = StorageError::new("a.mot", Some(7), "bad");
         assert_eq!(e.to_string(), "a.mot:7: bad");
-        assert_eq!(
-            StorageError::new("a.mot", None, "bad").to_string(),
-            "a.mot: bad"
-        );
-        assert_eq!(
-            StorageError::new("", Some(2), "bad").to_string(),
-            "line 2: bad"
-        );
+        assert_eq!(StorageError::new("a.mot", None, "bad").to_string(), "a.mot: bad");
+        assert_eq!(StorageError::new("", Some(2), "bad").to_string(), "line 2: bad");
         assert_eq!(StorageWarning::new("", None, "odd").to_string(), "odd");
         let boxed: Box<dyn std::error::Error> = Box::new(e);
         assert_eq!(boxed.to_string(), "a.mot:7: bad");
@@ -1202,8 +1128,7 @@ time\tknee\thip
         let mut s = Storage::new("Coordinates", vec!["knee".into(), "hip".into()]);
         s.in_degrees = Some(true);
         s.metadata.push(("DataType".into(), "double".into()));
-        s.metadata
-            .push((String::new(), "Angles are in degrees.".into()));
+        s.metadata.push((String::new(), "Angles are in degrees.".into()));
         s.metadata.push(("nRows".into(), "99".into())); // reserved: skipped
         s.push_row(0.0, &[1.0, -0.25]).expect("push");
         s.push_row(0.01, &[1e-7, f64::NAN]).expect("push");

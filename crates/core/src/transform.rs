@@ -28,10 +28,7 @@ impl Transform {
 
     /// A transform from its parts.
     pub fn new(rotation: DMat3, translation: DVec3) -> Self {
-        Self {
-            rotation,
-            translation,
-        }
+        Self { rotation, translation }
     }
 
     /// A pure translation.
@@ -96,9 +93,7 @@ pub fn rotation_about(axis: DVec3, angle: f64) -> DMat3 {
 
 /// `Rx(a) * Ry(b) * Rz(c)` for angles `(a, b, c)`.
 pub fn rotation_xyz_body_fixed(angles: DVec3) -> DMat3 {
-    DMat3::from_rotation_x(angles.x)
-        * DMat3::from_rotation_y(angles.y)
-        * DMat3::from_rotation_z(angles.z)
+    DMat3::from_rotation_x(angles.x) * DMat3::from_rotation_y(angles.y) * DMat3::from_rotation_z(angles.z)
 }
 
 #[cfg(test)]
@@ -107,13 +102,19 @@ mod tests {
 
     #[test]
     fn compose_and_inverse_round_trip() {
-        let a =
-            Transform::from_xyz_body_fixed(DVec3::new(0.3, -0.2, 1.1), DVec3::new(1.0, 2.0, -0.5));
-        let b =
-            Transform::from_xyz_body_fixed(DVec3::new(-0.7, 0.4, 0.05), DVec3::new(-0.3, 0.1, 0.9));
+        let a = Transform::from_xyz_body_fixed(DVec3::new(0.3, -0.2, 1.1), DVec3::new(1.0, 2.0, -0.5));
+        let b = Transform::from_xyz_body_fixed(DVec3::new(-0.7, 0.4, 0.05), DVec3::new(-0.3, 0.1, 0.9));
         let ab = a.compose(&b);
         let back = ab.compose(&b.inverse());
-        assert!((back.rotation - a.rotation).abs().max_element() < 1e-14);
+        assert!(
+            (back.rotation - a.rotation)
+                .abs()
+                .to_cols_array()
+                .iter()
+                .cloned()
+                .fold(0.0, f64::max)
+                < 1e-14
+        );
         assert!((back.translation - a.translation).abs().max_element() < 1e-14);
         let p = DVec3::new(0.2, -0.4, 0.6);
         let q = ab.transform_point(p);
@@ -128,9 +129,9 @@ mod tests {
             std::f64::consts::FRAC_PI_2,
             0.0,
         ));
-        let expected = DMat3::from_rotation_x(std::f64::consts::FRAC_PI_2)
-            * DMat3::from_rotation_y(std::f64::consts::FRAC_PI_2);
-        assert!((r - expected).abs().max_element() < 1e-15);
+        let expected =
+            DMat3::from_rotation_x(std::f64::consts::FRAC_PI_2) * DMat3::from_rotation_y(std::f64::consts::FRAC_PI_2);
+        assert!((r - expected).abs().to_cols_array().iter().cloned().fold(0.0, f64::max) < 1e-15);
         // Body-fixed x then y: the body x axis is first turned to -z by Ry, then to +y by Rx.
         assert!((r * DVec3::X - DVec3::Y).length() < 1e-15);
     }

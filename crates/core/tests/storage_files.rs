@@ -238,11 +238,7 @@ fn truncated_file_is_an_error_naming_the_last_line() {
     assert!(e.message.contains("expected 24 values"), "{e}");
     assert!(e.message.contains("got "), "{e}");
     assert!(e.message.contains("truncated"), "{e}");
-    assert!(
-        e.to_string()
-            .starts_with(&format!("{}:222: ", path.display())),
-        "{e}"
-    );
+    assert!(e.to_string().starts_with(&format!("{}:222: ", path.display())), "{e}");
     let _ = fs::remove_file(&path);
 }
 

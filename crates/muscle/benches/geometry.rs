@@ -7,8 +7,7 @@ use std::hint::black_box;
 use std::path::Path;
 
 fn bench_geometry(c: &mut Criterion) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tests/data/opensim/gait2392_thelen2003muscle.osim");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/opensim/gait2392_thelen2003muscle.osim");
     let model = load_osim(&path).expect("gait2392 loads");
     let plan = GeometryPlan::new(&model).expect("plan");
     let mut geo = MuscleGeometry::new(&model, &plan);

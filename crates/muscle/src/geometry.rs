@@ -74,9 +74,7 @@ impl GeometryPlan {
             };
             let moves_points = |c: usize| {
                 m.path.iter().any(|p| match &p.kind {
-                    PathPointKind::Moving { components } => {
-                        components.iter().flatten().any(|(ci, _)| *ci == c)
-                    }
+                    PathPointKind::Moving { components } => components.iter().flatten().any(|(ci, _)| *ci == c),
                     _ => false,
                 })
             };
@@ -96,10 +94,7 @@ impl GeometryPlan {
                     }
                 }
                 if !sources.is_empty() {
-                    crossings.push(Crossing {
-                        coordinate: c,
-                        sources,
-                    });
+                    crossings.push(Crossing { coordinate: c, sources });
                 }
             }
             let n = crossings.len();
@@ -222,10 +217,10 @@ impl MuscleGeometry {
                         if let PathPointKind::Moving { components } = &p.kind {
                             let mut local_d = DVec3::ZERO;
                             for (k, comp) in components.iter().enumerate() {
-                                if let Some((c, f)) = comp {
-                                    if *c == source {
-                                        local_d[k] = f.evaluate(kin.q[*c]).1;
-                                    }
+                                if let Some((c, f)) = comp
+                                    && *c == source
+                                {
+                                    local_d[k] = f.evaluate(kin.q[*c]).1;
                                 }
                             }
                             if local_d != DVec3::ZERO {

@@ -1,0 +1,87 @@
+//! The subcommands and their arguments.
+
+mod analyze_muscles;
+mod model_convert;
+mod model_info;
+
+use std::path::PathBuf;
+
+use clap::{Subcommand, ValueEnum};
+
+/// `sinew model …`
+#[derive(Subcommand, Debug)]
+pub enum ModelCommand {
+    /// Print a model's segments, degrees of freedom (with ranges) and muscles (with parameters).
+    Info {
+        /// Model file (.osim or Sinew .json); the default 17-segment model if omitted.
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Convert an OpenSim .osim model to Sinew's model format (.json).
+    Convert {
+        /// The .osim file to read.
+        input: PathBuf,
+        /// Where to write the Sinew model (.json).
+        #[arg(long)]
+        out: PathBuf,
+        /// Build the paper's 17-segment body from a gait2392 leg model (rigid feet, upper body
+        /// from de Leva 1996) instead of converting the model as it is.
+        #[arg(long)]
+        paper_body: bool,
+    },
+}
+
+/// How angles in a motion file are read.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum Angles {
+    /// As the file's `inDegrees` header says.
+    Header,
+    /// Degrees, whatever the header says.
+    Degrees,
+    /// Radians, whatever the header says.
+    Radians,
+}
+
+/// `sinew analyze …`
+#[derive(Subcommand, Debug)]
+pub enum AnalyzeCommand {
+    /// Musculotendon lengths and moment arms along a motion: writes DIR/Length.sto and
+    /// DIR/MomentArm_<coordinate>.sto (a column per muscle, 0 where it does not cross).
+    Muscles {
+        /// Model file (.osim or Sinew .json); the default 17-segment model if omitted.
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// Coordinates over time (.mot or .sto); coordinates it lacks keep their defaults.
+        #[arg(long)]
+        motion: PathBuf,
+        /// Output directory (created if needed).
+        #[arg(long)]
+        out_dir: PathBuf,
+        /// How to read the motion's angles.
+        #[arg(long, value_enum, default_value = "header")]
+        angles: Angles,
+    },
+}
+
+/// Runs a `model` subcommand.
+pub fn run_model(c: ModelCommand) -> Result<(), String> {
+    match c {
+        ModelCommand::Info { model, json } => model_info::run(model.as_deref(), json),
+        ModelCommand::Convert { input, out, paper_body } => model_convert::run(&input, &out, paper_body),
+    }
+}
+
+/// Runs an `analyze` subcommand.
+pub fn run_analyze(c: AnalyzeCommand) -> Result<(), String> {
+    match c {
+        AnalyzeCommand::Muscles {
+            model,
+            motion,
+            out_dir,
+            angles,
+        } => analyze_muscles::run(model.as_deref(), &motion, &out_dir, angles),
+    }
+}
