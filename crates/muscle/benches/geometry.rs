@@ -1,6 +1,7 @@
 //! Benchmark: every musculotendon length and moment arm of a model at one pose.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use sinew_core::default_model::default_model;
 use sinew_core::osim::load_osim;
 use sinew_muscle::{GeometryPlan, MuscleGeometry};
 use std::hint::black_box;
@@ -42,5 +43,38 @@ fn bench_geometry(c: &mut Criterion) {
     );
 }
 
-criterion_group!(benches, bench_geometry);
+fn bench_default_model(c: &mut Criterion) {
+    let model = default_model();
+    let plan = GeometryPlan::new(&model).expect("plan");
+    let mut geo = MuscleGeometry::new(&model, &plan);
+    let mut q = model.default_coordinates();
+    for (name, v) in [
+        ("hip_flexion_r", 0.3349),
+        ("knee_angle_r", -0.3465),
+        ("ankle_angle_r", 0.0297),
+        ("hip_flexion_l", -0.2527),
+        ("knee_angle_l", -0.0433),
+        ("ankle_angle_l", 0.1586),
+        ("lumbar_extension", -0.3498),
+    ] {
+        if let Some(i) = model.coordinate_index(name) {
+            q[i] = v;
+        }
+    }
+    c.bench_function(
+        &format!(
+            "default model lengths + {} moment arms ({} muscles)",
+            plan.n_moment_arms(),
+            model.muscles.len()
+        ),
+        |b| {
+            b.iter(|| {
+                geo.update(&model, &plan, black_box(&q));
+                black_box(geo.lengths[0])
+            })
+        },
+    );
+}
+
+criterion_group!(benches, bench_geometry, bench_default_model);
 criterion_main!(benches);

@@ -30,6 +30,8 @@ struct Crossing {
 #[derive(Clone, Debug)]
 struct MusclePlan {
     crossings: Vec<Crossing>,
+    /// Indices of the moving path points.
+    moving: Vec<usize>,
     /// Offset of this muscle's first moment arm in the flat moment-arm array.
     offset: usize,
 }
@@ -98,7 +100,14 @@ impl GeometryPlan {
                 }
             }
             let n = crossings.len();
-            muscles.push(MusclePlan { crossings, offset });
+            let moving = (0..m.path.len())
+                .filter(|&j| matches!(m.path[j].kind, PathPointKind::Moving { .. }))
+                .collect();
+            muscles.push(MusclePlan {
+                crossings,
+                moving,
+                offset,
+            });
             offset += n;
         }
         Ok(Self {
@@ -130,8 +139,10 @@ pub struct MuscleGeometry {
     /// Scratch: path point positions in ground and whether they are active.
     points: Vec<DVec3>,
     active: Vec<bool>,
-    /// Scratch: gⱼ for each point, and the body-local derivative of moving points.
+    /// Scratch: gⱼ for each point.
     tension: Vec<DVec3>,
+    /// Scratch: d(location)/dq of each component of a moving point (body frame).
+    moving_slope: Vec<DVec3>,
 }
 
 impl MuscleGeometry {
@@ -144,6 +155,7 @@ impl MuscleGeometry {
             points: vec![DVec3::ZERO; MAX_PATH_POINTS],
             active: vec![false; MAX_PATH_POINTS],
             tension: vec![DVec3::ZERO; MAX_PATH_POINTS],
+            moving_slope: vec![DVec3::ZERO; MAX_PATH_POINTS],
         }
     }
 
@@ -164,11 +176,15 @@ impl MuscleGeometry {
                     }
                     PathPointKind::Moving { components } => {
                         let mut loc = p.location;
+                        let mut slope = DVec3::ZERO;
                         for (k, comp) in components.iter().enumerate() {
                             if let Some((c, f)) = comp {
-                                loc[k] = f.value(kin.q[*c]);
+                                let (v, d, _) = f.evaluate(kin.q[*c]);
+                                loc[k] = v;
+                                slope[k] = d;
                             }
                         }
+                        self.moving_slope[j] = slope;
                         (loc, true)
                     }
                 };
@@ -213,18 +229,16 @@ impl MuscleGeometry {
                         }
                     }
                     // Moving points that follow the source coordinate.
-                    for (j, p) in muscle.path.iter().enumerate() {
+                    for &j in &mp.moving {
+                        let p = &muscle.path[j];
                         if let PathPointKind::Moving { components } = &p.kind {
-                            let mut local_d = DVec3::ZERO;
+                            let rotation = kin.body_pose[p.body].rotation;
                             for (k, comp) in components.iter().enumerate() {
-                                if let Some((c, f)) = comp
+                                if let Some((c, _)) = comp
                                     && *c == source
                                 {
-                                    local_d[k] = f.evaluate(kin.q[*c]).1;
+                                    d += self.moving_slope[j][k] * self.tension[j].dot(rotation.col(k));
                                 }
-                            }
-                            if local_d != DVec3::ZERO {
-                                d += self.tension[j].dot(kin.body_pose[p.body].rotation * local_d);
                             }
                         }
                     }
