@@ -11,7 +11,7 @@
 use glam::DVec3;
 use sinew_core::Model;
 use sinew_core::kinematics::{KinematicsData, update_kinematics};
-use sinew_core::model::{MotionType, PathPointKind};
+use sinew_core::model::{MotionType, PathPoint, PathPointKind};
 
 /// The most path points a muscle may have.
 pub const MAX_PATH_POINTS: usize = 64;
@@ -168,26 +168,7 @@ impl MuscleGeometry {
             let n = muscle.path.len();
             // Positions and active set.
             for (j, p) in muscle.path.iter().enumerate() {
-                let (local, active) = match &p.kind {
-                    PathPointKind::Fixed => (p.location, true),
-                    PathPointKind::Conditional { coordinate, range } => {
-                        let v = kin.q[*coordinate];
-                        (p.location, v >= range[0] && v <= range[1])
-                    }
-                    PathPointKind::Moving { components } => {
-                        let mut loc = p.location;
-                        let mut slope = DVec3::ZERO;
-                        for (k, comp) in components.iter().enumerate() {
-                            if let Some((c, f)) = comp {
-                                let (v, d, _) = f.evaluate(kin.q[*c]);
-                                loc[k] = v;
-                                slope[k] = d;
-                            }
-                        }
-                        self.moving_slope[j] = slope;
-                        (loc, true)
-                    }
-                };
+                let (local, active) = point_in_body(p, &kin.q, &mut self.moving_slope[j]);
                 self.points[j] = kin.point(p.body, local);
                 self.active[j] = active;
                 self.tension[j] = DVec3::ZERO;
@@ -287,26 +268,37 @@ impl MuscleGeometry {
     pub fn path_points(&self, model: &Model, m: usize, out: &mut Vec<DVec3>) {
         out.clear();
         let kin = &self.kinematics;
+        let mut slope = DVec3::ZERO;
         for p in &model.muscles[m].path {
-            let (local, active) = match &p.kind {
-                PathPointKind::Fixed => (p.location, true),
-                PathPointKind::Conditional { coordinate, range } => {
-                    let v = kin.q[*coordinate];
-                    (p.location, v >= range[0] && v <= range[1])
-                }
-                PathPointKind::Moving { components } => {
-                    let mut loc = p.location;
-                    for (k, comp) in components.iter().enumerate() {
-                        if let Some((c, f)) = comp {
-                            loc[k] = f.value(kin.q[*c]);
-                        }
-                    }
-                    (loc, true)
-                }
-            };
+            let (local, active) = point_in_body(p, &kin.q, &mut slope);
             if active {
                 out.push(kin.point(p.body, local));
             }
+        }
+    }
+}
+
+/// A path point's location in its body frame at coordinates `q` and whether it is on the path;
+/// for a moving point, `slope` receives d(location)/dq per component (zero otherwise).
+#[inline]
+fn point_in_body(p: &PathPoint, q: &[f64], slope: &mut DVec3) -> (DVec3, bool) {
+    *slope = DVec3::ZERO;
+    match &p.kind {
+        PathPointKind::Fixed => (p.location, true),
+        PathPointKind::Conditional { coordinate, range } => {
+            let v = q[*coordinate];
+            (p.location, v >= range[0] && v <= range[1])
+        }
+        PathPointKind::Moving { components } => {
+            let mut location = p.location;
+            for (k, component) in components.iter().enumerate() {
+                if let Some((c, f)) = component {
+                    let (v, d, _) = f.evaluate(q[*c]);
+                    location[k] = v;
+                    slope[k] = d;
+                }
+            }
+            (location, true)
         }
     }
 }
