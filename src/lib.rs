@@ -4,4 +4,5 @@
 //! tests in `tests/` can reach the whole library through one name.
 
 pub use sinew_core as core;
+pub use sinew_dynamics as dynamics;
 pub use sinew_muscle as muscle;
