@@ -13,6 +13,7 @@ pub mod joint;
 pub mod multibody;
 pub mod rnea;
 pub mod spatial;
+pub mod state;
 
 pub use data::DynamicsData;
 pub use error::{DynamicsError, DynamicsResult};
