@@ -100,8 +100,8 @@ pub fn joint_state(body: &MultibodyBody, q: &[f64], v: &[f64], out: &mut JointSt
                 out.subspace[k] = Motion::new(DVec3::ZERO, e);
                 out.subspace[k + 3] = Motion::new(e, p.cross(e));
             }
-            for k in 0..6 {
-                vel = vel.add(&out.subspace[k].scale(v[k]));
+            for (col, speed) in out.subspace.iter().zip(v) {
+                vel = vel.add(&col.scale(*speed));
             }
             out.velocity = vel;
             // Ṡ v = V_rel ×ₘ V_rel = 0: the subspace moves with the child itself.

@@ -3,6 +3,7 @@
 //! one algorithm per file — forward kinematics, RNEA, CRBA, ABA, centre of mass, Jacobians.
 
 pub mod aba;
+pub mod balance;
 pub mod center_of_mass;
 pub mod crba;
 pub mod data;

@@ -171,7 +171,7 @@ impl MultibodyModel {
         {
             return err(format!("body '{name}': its parent (index {p}) must be added before it"));
         }
-        if !(mass.is_finite() && mass >= 0.0) || !com.is_finite() || !inertia.is_finite() {
+        if !(mass.is_finite() && mass >= 0.0 && com.is_finite() && inertia.is_finite()) {
             return err(format!(
                 "body '{name}': mass, centre of mass and inertia must be finite, mass non-negative"
             ));

@@ -1,0 +1,149 @@
+//! Balance on the default model: quiet standing puts the ZMP under the centre of mass with
+//! s = 0; leaning so the centre of mass leaves the soles makes s > 0 and grow with the lean; the
+//! double-support split carries exactly the required wrench, so the floating-base rows vanish.
+
+use glam::{DVec2, DVec3};
+use sinew_core::Model;
+use sinew_core::default_model::default_model;
+use sinew_dynamics::balance::{
+    Support, SupportPolygon, balance_term, foot_loads, ground_wrench, inverse_distance_weights, zmp,
+};
+use sinew_dynamics::center_of_mass::center_of_mass;
+use sinew_dynamics::{DynamicsData, MultibodyModel, rnea};
+
+struct Setup {
+    model: Model,
+    tree: MultibodyModel,
+    data: DynamicsData,
+    polygon: SupportPolygon,
+}
+
+fn setup() -> Setup {
+    let model = default_model();
+    let tree = MultibodyModel::from_model(&model).unwrap();
+    let data = DynamicsData::new(&tree);
+    Setup {
+        model,
+        tree,
+        data,
+        polygon: SupportPolygon::with_capacity(16),
+    }
+}
+
+/// s for a static pose on both feet.
+fn static_s(s: &mut Setup, q: &[f64]) -> (f64, DVec3, DVec3) {
+    let zero = vec![0.0; s.tree.nv];
+    rnea(&s.tree, &mut s.data, q, &zero, &zero, &[]);
+    let w = ground_wrench(&s.tree, &s.data);
+    let soles: Vec<_> = s.model.soles.iter().collect();
+    s.polygon.update(&s.data, &soles);
+    let com = center_of_mass(&s.tree, &s.data);
+    (balance_term(&w, &s.polygon, com, true), zmp(&w).unwrap(), com)
+}
+
+#[test]
+fn quiet_standing_puts_the_zmp_under_the_com() {
+    let mut s = setup();
+    let q = s.model.default_coordinates();
+    let (balance, p, com) = static_s(&mut s, &q);
+    assert!(
+        (p.x - com.x).abs() < 1e-9 && (p.z - com.z).abs() < 1e-9,
+        "ZMP {p} vs COM {com}"
+    );
+    assert_eq!(balance, 0.0, "standing still on both feet needs no extra moment");
+    // The weight is carried: f_y = m g.
+    let zero = vec![0.0; s.tree.nv];
+    rnea(&s.tree, &mut s.data, &q, &zero, &zero, &[]);
+    let w = ground_wrench(&s.tree, &s.data);
+    assert!((w.force.y - s.tree.total_mass() * 9.80665).abs() < 1e-9);
+}
+
+#[test]
+fn leaning_back_beyond_the_heels_makes_s_grow() {
+    let mut s = setup();
+    let lumbar = s.model.coordinate_index("lumbar_extension").unwrap();
+    let mut previous = 0.0;
+    let mut outside = 0;
+    for step in 0..=12 {
+        let mut q = s.model.default_coordinates();
+        q[lumbar] = 0.1 * step as f64; // extension: the trunk leans back
+        let (balance, p, com) = static_s(&mut s, &q);
+        assert!((p.x - com.x).abs() < 1e-9, "static: ZMP under the COM");
+        let dist = s.polygon.distance(DVec2::new(com.x, com.z));
+        if dist > 0.0 {
+            outside += 1;
+            assert!(
+                balance > previous,
+                "s must grow with the lean: {balance} after {previous}"
+            );
+            let weight = s.tree.total_mass() * 9.80665;
+            assert!((balance - weight * dist).abs() < 1e-9, "s = f_y · distance");
+        } else {
+            assert_eq!(balance, 0.0);
+        }
+        previous = balance;
+    }
+    assert!(
+        outside >= 3,
+        "the lean should carry the COM behind the heels ({outside} steps outside)"
+    );
+}
+
+#[test]
+fn double_support_split_carries_the_whole_wrench() {
+    let mut s = setup();
+    let mut q = s.model.default_coordinates();
+    // A moving, asymmetric posture.
+    for (name, v) in [
+        ("hip_flexion_r", 0.3),
+        ("knee_angle_r", -0.4),
+        ("lumbar_bending", 0.1),
+        ("arm_flex_l", 0.8),
+    ] {
+        q[s.model.coordinate_index(name).unwrap()] = v;
+    }
+    let v: Vec<f64> = (0..s.tree.nv).map(|k| 0.2 * (k as f64).sin()).collect();
+    let a: Vec<f64> = (0..s.tree.nv).map(|k| 0.5 * (k as f64 * 0.7).cos()).collect();
+    rnea(&s.tree, &mut s.data, &q, &v, &a, &[]);
+    let wrench = ground_wrench(&s.tree, &s.data);
+    // The ZMP has no horizontal moment left.
+    let p = zmp(&wrench).unwrap();
+    let m = wrench.moment_about(p);
+    assert!(m.x.abs() < 1e-9 && m.z.abs() < 1e-9, "moment about the ZMP {m}");
+    let com = center_of_mass(&s.tree, &s.data);
+    let (left, right) = (
+        s.model.body_index("foot_l").unwrap(),
+        s.model.body_index("foot_r").unwrap(),
+    );
+    let mut lp = SupportPolygon::with_capacity(8);
+    let mut rp = SupportPolygon::with_capacity(8);
+    lp.update(
+        &s.data,
+        &[&s.model.soles[s.model.soles.iter().position(|x| x.body == left).unwrap()]],
+    );
+    rp.update(
+        &s.data,
+        &[&s.model.soles[s.model.soles.iter().position(|x| x.body == right).unwrap()]],
+    );
+    let weights = inverse_distance_weights(com, lp.centroid(), rp.centroid());
+    assert!((weights.0 + weights.1 - 1.0).abs() < 1e-15);
+    let dl = (lp.centroid() - DVec2::new(com.x, com.z)).length();
+    let dr = (rp.centroid() - DVec2::new(com.x, com.z)).length();
+    assert!(
+        (weights.0 * dl - weights.1 * dr).abs() < 1e-12,
+        "shares are inversely proportional to distance"
+    );
+    let mut loads = Vec::new();
+    foot_loads(&wrench, left, right, Support::Both, weights, &mut loads);
+    let tau = rnea(&s.tree, &mut s.data, &q, &v, &a, &loads).to_vec();
+    for k in 0..6 {
+        assert!(
+            tau[k].abs() < 1e-9,
+            "pelvis row {k} = {} with the feet carrying the wrench",
+            tau[k]
+        );
+    }
+    // Flight: nothing can be supplied.
+    let balance = balance_term(&wrench, &lp, com, false);
+    assert!(balance > wrench.force.length());
+}
