@@ -132,7 +132,7 @@ fn free_motion_conserves_energy_and_momentum() {
     // Classical RK4 on (q, v) with q̇ = v (every joint here is function-based).
     let dt = 2e-4;
     let n = tree.nv;
-    let mut accel = |q: &[f64], v: &[f64], data: &mut DynamicsData| aba(&tree, data, q, v, &tau, &[]).unwrap().to_vec();
+    let accel = |q: &[f64], v: &[f64], data: &mut DynamicsData| aba(&tree, data, q, v, &tau, &[]).unwrap().to_vec();
     for _ in 0..5000 {
         let k1v = accel(&q, &v, &mut data);
         let k1q = v.clone();

@@ -2,6 +2,8 @@
 //! humanoid_model.json) as a `MultibodyModel`: a free flyer pelvis and revolute chains, each
 //! chain one function-based joint whose rotations are the listed axes in order.
 
+#![allow(dead_code)] // each test or bench that includes this uses part of it
+
 use glam::{DMat3, DVec3};
 use serde_json::Value;
 use sinew_core::function::Function;
