@@ -136,12 +136,8 @@ fn double_support_split_carries_the_whole_wrench() {
     let mut loads = Vec::new();
     foot_loads(&wrench, left, right, Support::Both, weights, &mut loads);
     let tau = rnea(&s.tree, &mut s.data, &q, &v, &a, &loads).to_vec();
-    for k in 0..6 {
-        assert!(
-            tau[k].abs() < 1e-9,
-            "pelvis row {k} = {} with the feet carrying the wrench",
-            tau[k]
-        );
+    for (k, t) in tau.iter().take(6).enumerate() {
+        assert!(t.abs() < 1e-9, "pelvis row {k} = {t} with the feet carrying the wrench");
     }
     // Flight: nothing can be supplied.
     let balance = balance_term(&wrench, &lp, com, false);
