@@ -50,7 +50,7 @@ fn mass_matrix_com_and_forward_dynamics_match_pinocchio() {
         let com = center_of_mass(&tree, &data);
         assert_vec(&format!("case {i} com"), &com.to_array(), &numbers(&c["com"]));
         let m = crba(&tree, &mut data, &q).clone();
-        let expected_m: Vec<f64> = c["M"].as_array().unwrap().iter().flat_map(|r| numbers(r)).collect();
+        let expected_m: Vec<f64> = c["M"].as_array().unwrap().iter().flat_map(numbers).collect();
         let got_m: Vec<f64> = (0..tree.nv)
             .flat_map(|r| (0..tree.nv).map(move |col| (r, col)))
             .map(|(r, col)| m[(r, col)])
