@@ -1,0 +1,5 @@
+//! Sinew's optimization layer: motions as B-spline trajectories (and, to come, per-sample force
+//! sharing, the infeasibility K and the SQP feasibility repair).
+
+pub mod bspline;
+pub mod force_sharing;
