@@ -24,6 +24,9 @@ enum Command {
     /// Analyses of a motion (OpenSim MuscleAnalysis-style outputs).
     #[command(subcommand)]
     Analyze(commands::AnalyzeCommand),
+    /// Inverse dynamics along a motion (OpenSim InverseDynamicsTool semantics): generalized
+    /// forces per frame, with external loads.
+    Id(commands::IdArgs),
 }
 
 fn main() -> ExitCode {
@@ -31,6 +34,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Some(Command::Model(c)) => commands::run_model(c),
         Some(Command::Analyze(c)) => commands::run_analyze(c),
+        Some(Command::Id(a)) => commands::run_id(a),
         None => {
             eprintln!(
                 "sinew: the desktop app is not part of this build yet; the command-line tools are.\n\

@@ -119,10 +119,8 @@ impl CubicBasis {
                 std::mem::swap(&mut s1, &mut s2);
             }
         }
-        for r in 0..4 {
-            ders[1][r] *= 3.0;
-            ders[2][r] *= 6.0;
-        }
+        ders[1].iter_mut().for_each(|v| *v *= 3.0);
+        ders[2].iter_mut().for_each(|v| *v *= 6.0);
         BasisAt {
             first: i - 3,
             value: ders[0],

@@ -217,12 +217,10 @@ impl ForceSharing {
             )));
         }
         fill_moment_arms(&mut self.a, &self.pattern, moment_arms, f0)?;
-        for d in 0..nd {
-            if !tau[d].is_finite() {
-                return Err(ShareError::BadInput(format!("torque of DOF {d} is not finite")));
-            }
-            self.b[d] = tau[d];
+        if let Some(d) = tau.iter().position(|t| !t.is_finite()) {
+            return Err(ShareError::BadInput(format!("torque of DOF {d} is not finite")));
         }
+        self.b[..nd].copy_from_slice(tau);
         for m in 0..n {
             self.b[nd + m] = -f_min[m] / f0[m];
         }
@@ -243,8 +241,8 @@ impl ForceSharing {
         if let Some(e) = status_error(solver.solution.status) {
             return Err(e);
         }
-        for m in 0..n {
-            self.forces[m] = solver.solution.x[m] * f0[m];
+        for ((f, x), f0) in self.forces.iter_mut().zip(&solver.solution.x).zip(f0) {
+            *f = x * f0;
         }
         Ok(&self.forces)
     }
@@ -326,12 +324,10 @@ impl Feasibility {
             )));
         }
         fill_moment_arms(&mut self.a, &self.pattern, moment_arms, f0)?;
-        for d in 0..nd {
-            if !tau[d].is_finite() {
-                return Err(ShareError::BadInput(format!("torque of DOF {d} is not finite")));
-            }
-            self.b[d] = tau[d];
+        if let Some(d) = tau.iter().position(|t| !t.is_finite()) {
+            return Err(ShareError::BadInput(format!("torque of DOF {d} is not finite")));
         }
+        self.b[..nd].copy_from_slice(tau);
         for m in 0..n {
             self.b[nd + m] = -f_min[m] / f0[m];
             self.b[nd + n + m] = f_max[m] / f0[m];

@@ -3,3 +3,4 @@
 
 pub mod bspline;
 pub mod force_sharing;
+pub mod motion;

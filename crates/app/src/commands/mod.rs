@@ -1,12 +1,16 @@
 //! The subcommands and their arguments.
 
+mod analyze_fiber;
 mod analyze_muscles;
+mod inverse_dynamics;
 mod model_convert;
 mod model_info;
 
 use std::path::PathBuf;
 
 use clap::{Subcommand, ValueEnum};
+
+pub use inverse_dynamics::{IdArgs, run as run_id};
 
 /// `sinew model …`
 #[derive(Subcommand, Debug)]
@@ -64,6 +68,31 @@ pub enum AnalyzeCommand {
         #[arg(long, value_enum, default_value = "header")]
         angles: Angles,
     },
+    /// Hill musculotendon equilibrium along a motion (static unless --speeds): writes
+    /// DIR/FiberLength.sto, PennationAngle.sto, TendonLength.sto, ActiveFiberForce.sto,
+    /// PassiveFiberForce.sto, TendonForce.sto (at --activation) and MinForce.sto, MaxForce.sto
+    /// (f^min at a = 0, f^max at a = 1), a column per muscle.
+    Fiber {
+        /// Model file (.osim or Sinew .json); the default 17-segment model if omitted.
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// Coordinates over time (.mot or .sto); coordinates it lacks keep their defaults.
+        #[arg(long)]
+        motion: PathBuf,
+        /// Coordinate speeds at the motion's frames (.sto); sets the fibre velocity from each
+        /// muscle's lengthening speed. Without it the fibres are static (v = 0).
+        #[arg(long)]
+        speeds: Option<PathBuf>,
+        /// Activation for FiberLength … TendonForce, in [0, 1].
+        #[arg(long, default_value_t = 1.0)]
+        activation: f64,
+        /// Output directory (created if needed).
+        #[arg(long)]
+        out_dir: PathBuf,
+        /// How to read the motion's (and speeds') angles.
+        #[arg(long, value_enum, default_value = "header")]
+        angles: Angles,
+    },
 }
 
 /// Runs a `model` subcommand.
@@ -83,5 +112,20 @@ pub fn run_analyze(c: AnalyzeCommand) -> Result<(), String> {
             out_dir,
             angles,
         } => analyze_muscles::run(model.as_deref(), &motion, &out_dir, angles),
+        AnalyzeCommand::Fiber {
+            model,
+            motion,
+            speeds,
+            activation,
+            out_dir,
+            angles,
+        } => analyze_fiber::run(
+            model.as_deref(),
+            &motion,
+            speeds.as_deref(),
+            activation,
+            &out_dir,
+            angles,
+        ),
     }
 }

@@ -1,0 +1,187 @@
+//! Force limits of every muscle at one sample (paper eq 7, §4 and §5.3), Model/Data style:
+//! [`HillModel`] holds the immutable musculotendons of a model, [`ForceLimits`] the per-sample
+//! results and the state carried between samples, allocated once.
+//!
+//! Forward repetition (§5.3): at sample i the limits are solved with eq 5, `v^m = (l^m −
+//! l^m_prev)/Δt`; once the force f^t of each muscle is known (from the force-sharing QP),
+//! [`ForceLimits::accept_forces`] turns it into l^m (from the tendon, `l^mt` and `f^t`) and stores
+//! it as l^m_prev for sample i + 1. Before any force has been accepted the limits are static.
+
+use sinew_core::Model;
+
+use crate::edits::MuscleEdits;
+use crate::musculotendon::{FiberState, HillError, Musculotendon, Status, Velocity};
+
+/// The musculotendons of a model, in model order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HillModel {
+    /// One per model muscle.
+    pub muscles: Vec<Musculotendon>,
+}
+
+impl HillModel {
+    /// Builds every muscle's musculotendon; the first bad parameter is an error naming it.
+    pub fn new(model: &Model) -> Result<Self, HillError> {
+        let muscles = model
+            .muscles
+            .iter()
+            .map(Musculotendon::from_muscle)
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Self { muscles })
+    }
+
+    /// Number of muscles.
+    pub fn len(&self) -> usize {
+        self.muscles.len()
+    }
+
+    /// Whether the model has no muscles.
+    pub fn is_empty(&self) -> bool {
+        self.muscles.is_empty()
+    }
+}
+
+/// Per-sample force limits and the between-sample state of every muscle.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ForceLimits {
+    /// f^min (N), a = 0, after edits.
+    pub min: Vec<f64>,
+    /// f^max (N), a = 1, after edits and fatigue.
+    pub max: Vec<f64>,
+    /// l^m at f^min (m).
+    pub fiber_length_at_min: Vec<f64>,
+    /// l^m at f^max (m).
+    pub fiber_length_at_max: Vec<f64>,
+    /// Status of the f^min solution.
+    pub status_min: Vec<Status>,
+    /// Status of the f^max solution.
+    pub status_max: Vec<Status>,
+    /// Fatigue factor f^N ∈ [0, 1] per muscle (eq 21), 1 by default; set it from a
+    /// [`crate::fatigue::FatigueModel`].
+    pub fatigue: Vec<f64>,
+    /// l^m_prev per muscle (m), valid when `has_previous`.
+    pub previous_fiber_length: Vec<f64>,
+    /// Whether `previous_fiber_length` holds a previous sample.
+    pub has_previous: bool,
+    /// Whether `fiber_length_at_min/max` hold a solution to start the next solve from (warm
+    /// start: the same equilibrium in fewer iterations when consecutive calls are close).
+    pub warm_start: bool,
+}
+
+impl ForceLimits {
+    /// A workspace for `hill` (allocates once).
+    pub fn new(hill: &HillModel) -> Self {
+        let n = hill.len();
+        Self {
+            min: vec![0.0; n],
+            max: vec![0.0; n],
+            fiber_length_at_min: vec![0.0; n],
+            fiber_length_at_max: vec![0.0; n],
+            status_min: vec![Status::Equilibrium; n],
+            status_max: vec![Status::Equilibrium; n],
+            fatigue: vec![1.0; n],
+            previous_fiber_length: vec![0.0; n],
+            has_previous: false,
+            warm_start: false,
+        }
+    }
+
+    /// Forgets the previous sample (the next [`Self::compute`] is static) and the warm start.
+    pub fn reset(&mut self) {
+        self.has_previous = false;
+        self.warm_start = false;
+    }
+
+    fn check_len(&self, what: &str, n: usize) -> Result<(), HillError> {
+        if n == self.min.len() {
+            Ok(())
+        } else {
+            Err(HillError::InvalidInput {
+                muscle: String::from("(all)"),
+                message: format!("{what} has {n} values for {} muscles", self.min.len()),
+            })
+        }
+    }
+
+    /// f^min and f^max of every muscle at musculotendon lengths `lengths` (one per muscle, e.g.
+    /// `MuscleGeometry::lengths`). With `dt = Some(Δt)` and a previous sample, the fibre velocity
+    /// follows eq 5; otherwise the limits are static. Allocates nothing.
+    pub fn compute(
+        &mut self,
+        hill: &HillModel,
+        lengths: &[f64],
+        dt: Option<f64>,
+        edits: &MuscleEdits,
+    ) -> Result<(), HillError> {
+        self.check_len("lengths", lengths.len())?;
+        self.check_len("muscles", hill.len())?;
+        for (m, mt) in hill.muscles.iter().enumerate() {
+            let velocity = match dt {
+                Some(dt) if self.has_previous => Velocity::FiniteDifference {
+                    previous_fiber_length: self.previous_fiber_length[m],
+                    dt,
+                },
+                _ => Velocity::Static,
+            };
+            let (g_lo, g_hi) = if self.warm_start {
+                (self.fiber_length_at_min[m], self.fiber_length_at_max[m])
+            } else {
+                (f64::NAN, f64::NAN)
+            };
+            let fatigue = self.fatigue[m];
+            let lo = mt.equilibrium_from(lengths[m], 0.0, velocity, fatigue, g_lo);
+            let hi = mt.equilibrium_from(lengths[m], 1.0, velocity, fatigue, g_hi);
+            let (lo, hi) = match (lo, hi) {
+                (Ok(lo), Ok(hi)) => (lo, hi),
+                (Err(e), _) | (_, Err(e)) => {
+                    self.warm_start = false;
+                    return Err(e);
+                }
+            };
+            let k = edits.factor(m);
+            self.min[m] = k * lo.tendon_force;
+            self.max[m] = k * hi.tendon_force;
+            self.fiber_length_at_min[m] = lo.fiber_length;
+            self.fiber_length_at_max[m] = hi.fiber_length;
+            self.status_min[m] = lo.status;
+            self.status_max[m] = hi.status;
+        }
+        self.warm_start = true;
+        Ok(())
+    }
+
+    /// Forward repetition (§5.3): stores, as l^m_prev for the next sample, the fibre length at
+    /// which each muscle's tendon carries its solved force `forces[m]` (N, after edits) at
+    /// `lengths[m]`. A removed muscle (factor 0) keeps the fibre length of its f^min state.
+    /// Allocates nothing.
+    pub fn accept_forces(
+        &mut self,
+        hill: &HillModel,
+        lengths: &[f64],
+        forces: &[f64],
+        edits: &MuscleEdits,
+    ) -> Result<(), HillError> {
+        self.check_len("lengths", lengths.len())?;
+        self.check_len("forces", forces.len())?;
+        for (m, mt) in hill.muscles.iter().enumerate() {
+            let k = edits.factor(m);
+            self.previous_fiber_length[m] = if k > 0.0 {
+                mt.fiber_length_for_force(lengths[m], forces[m].max(0.0) / k)?
+            } else {
+                self.fiber_length_at_min[m]
+            };
+        }
+        self.has_previous = true;
+        Ok(())
+    }
+
+    /// Sets l^m_prev directly (e.g. from a solved [`FiberState`] of each muscle).
+    pub fn set_previous(&mut self, states: &[FiberState]) -> Result<(), HillError> {
+        self.check_len("states", states.len())?;
+        for (p, s) in self.previous_fiber_length.iter_mut().zip(states) {
+            *p = s.fiber_length;
+        }
+        self.has_previous = true;
+        Ok(())
+    }
+}
