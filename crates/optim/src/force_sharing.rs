@@ -253,6 +253,16 @@ impl ForceSharing {
 pub struct FeasibilitySolution {
     /// Muscle forces (N).
     pub forces: Vec<f64>,
+    /// Activation-unit solution x = f/F0.
+    pub x: Vec<f64>,
+    /// Multipliers of the torque equalities (Clarabel's z: the objective changes by −zᵀδτ).
+    pub dual_torque: Vec<f64>,
+    /// Multipliers of the lower bounds x ≥ f^min/F0 (≥ 0).
+    pub dual_lower: Vec<f64>,
+    /// Multipliers of the upper bounds x ≤ f^max/F0 (≥ 0).
+    pub dual_upper: Vec<f64>,
+    /// The QP objective |τ_ext|² + w Σ x².
+    pub objective: f64,
     /// Supplementary torques τ_ext per DOF.
     pub tau_ext: Vec<f64>,
     /// |τ_ext|².
@@ -292,6 +302,11 @@ impl Feasibility {
             effort_weight,
             solution: FeasibilitySolution {
                 forces: vec![0.0; n],
+                x: vec![0.0; n],
+                dual_torque: vec![0.0; nd],
+                dual_lower: vec![0.0; n],
+                dual_upper: vec![0.0; n],
+                objective: 0.0,
                 tau_ext: vec![0.0; nd],
                 tau_ext_squared: 0.0,
             },
@@ -350,9 +365,15 @@ impl Feasibility {
             return Err(e);
         }
         let x = &solver.solution.x;
+        let z = &solver.solution.z;
         for m in 0..n {
             self.solution.forces[m] = x[m] * f0[m];
+            self.solution.x[m] = x[m];
+            self.solution.dual_lower[m] = z[nd + m];
+            self.solution.dual_upper[m] = z[nd + n + m];
         }
+        self.solution.dual_torque.copy_from_slice(&z[..nd]);
+        self.solution.objective = solver.solution.obj_val;
         let mut sq = 0.0;
         for d in 0..nd {
             self.solution.tau_ext[d] = x[n + d];
@@ -448,5 +469,52 @@ mod tests {
             &[0.0; 4],
         );
         assert_eq!(r.unwrap_err(), ShareError::Infeasible);
+    }
+}
+
+#[cfg(test)]
+mod envelope_tests {
+    use super::*;
+
+    /// The multipliers give the objective's sensitivity to τ and to the bounds (the envelope
+    /// theorem the feasibility gradients rest on).
+    #[test]
+    fn duals_are_objective_sensitivities() {
+        let pattern = CrossingPattern {
+            n_muscles: 3,
+            muscles_of_dof: vec![vec![0, 1], vec![1, 2]],
+        };
+        let f0 = [500.0, 800.0, 300.0];
+        let arms = vec![vec![0.05, 0.02], vec![0.03, -0.04]];
+        let lo = [10.0, 10.0, 10.0];
+        let hi = [500.0, 800.0, 300.0];
+        // DOF 0 asks more than the muscles can give: τ_ext > 0 and muscle 0 at its upper bound.
+        let tau = [60.0, 5.0];
+        let mut qp = Feasibility::new(pattern, 1e-6);
+        let base = qp.solve(&tau, &arms, &f0, &lo, &hi).unwrap().clone();
+        let h = 1e-4;
+        for d in 0..2 {
+            let mut t = tau;
+            t[d] += h;
+            let obj = qp.solve(&t, &arms, &f0, &lo, &hi).unwrap().objective;
+            let fd = (obj - base.objective) / h;
+            let predicted = -base.dual_torque[d];
+            assert!(
+                (fd - predicted).abs() < 1e-3 * (1.0 + predicted.abs()),
+                "τ[{d}]: fd {fd} vs −z {predicted}"
+            );
+        }
+        for m in 0..3 {
+            let mut h_hi = hi;
+            h_hi[m] += 1e-3 * f0[m];
+            let obj = qp.solve(&tau, &arms, &f0, &lo, &h_hi).unwrap().objective;
+            let fd = (obj - base.objective) / 1e-3;
+            let predicted = -base.dual_upper[m];
+            assert!(
+                (fd - predicted).abs() < 1e-2 * (1.0 + predicted.abs()),
+                "f^max[{m}]: fd {fd} vs {predicted}"
+            );
+        }
+        assert!(base.dual_upper[0] > 1.0, "muscle 0 is at its bound and binding");
     }
 }

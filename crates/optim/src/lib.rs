@@ -2,5 +2,10 @@
 //! sharing, the infeasibility K and the SQP feasibility repair).
 
 pub mod bspline;
+pub mod contact;
+pub mod feasibility;
 pub mod force_sharing;
+pub mod kick;
 pub mod motion;
+pub mod sample;
+pub mod static_optimization;

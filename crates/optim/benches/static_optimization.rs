@@ -1,0 +1,94 @@
+//! Benchmark: static optimization of one frame on subject01's adjusted gait2392 model (92
+//! muscles, the 17 DOFs they cross, 3 independent blocks), at the 5 frames of the OpenSim
+//! reference: moment arms from Sinew's geometry at the IK motion's pose, torques from the
+//! reference. Cycles over the frames, so every iteration is a fresh update in place.
+
+use std::hint::black_box;
+use std::path::Path;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use sinew_core::coordinate_table::{AngleUnits, coordinates_from_storage};
+use sinew_core::osim::load_osim;
+use sinew_core::storage::Storage;
+use sinew_muscle::{GeometryPlan, MuscleGeometry};
+use sinew_optim::static_optimization::{CrossingPattern, SoOptions, StaticOptimization};
+
+fn data(rel: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data").join(rel)
+}
+
+fn bench_so(c: &mut Criterion) {
+    let model = load_osim(&data("opensim/subject01_simbody_adjusted.osim")).expect("model loads");
+    let plan = GeometryPlan::new(&model).expect("plan");
+    let nc = model.coordinates.len();
+    let mut muscles_of_dof = vec![Vec::new(); nc];
+    for m in 0..model.muscles.len() {
+        for c in plan.crossed_coordinates(m) {
+            muscles_of_dof[c].push(m);
+        }
+    }
+    let pattern = CrossingPattern {
+        n_muscles: model.muscles.len(),
+        muscles_of_dof: muscles_of_dof.clone(),
+    };
+    let f0: Vec<f64> = model.muscles.iter().map(|m| m.max_isometric_force).collect();
+
+    // Torques per reference frame.
+    let text = std::fs::read_to_string(data("reference/static_optimization/subject01_so_komura_pointwise.csv"))
+        .expect("reference");
+    let mut frames: Vec<(f64, Vec<f64>)> = Vec::new();
+    for line in text.lines().skip(1).filter(|l| !l.trim().is_empty()) {
+        let v: Vec<&str> = line.split(',').collect();
+        let t: f64 = v[0].parse().expect("time");
+        if frames.last().is_none_or(|(tt, _)| *tt != t) {
+            frames.push((t, vec![0.0; nc]));
+        }
+        if let (Some(ci), Some(last)) = (model.coordinate_index(v[1]), frames.last_mut()) {
+            last.1[ci] = v[2].parse().expect("torque");
+        }
+    }
+    // Moment arms at the IK pose of each frame.
+    let table = Storage::read(&data("opensim/subject01_walk1_ik.mot")).expect("motion");
+    let motion = coordinates_from_storage(&model, &table, AngleUnits::FromHeader).expect("coordinates");
+    let mut geometry = MuscleGeometry::new(&model, &plan);
+    let inputs: Vec<(Vec<f64>, Vec<Vec<f64>>)> = frames
+        .iter()
+        .map(|(t, tau)| {
+            let row = (0..motion.time.len())
+                .min_by(|&a, &b| (motion.time[a] - t).abs().total_cmp(&(motion.time[b] - t).abs()))
+                .expect("frames");
+            geometry.update(&model, &plan, &motion.frames[row]);
+            let arms = muscles_of_dof
+                .iter()
+                .enumerate()
+                .map(|(c, ms)| ms.iter().map(|&m| geometry.moment_arm(&plan, m, c)).collect())
+                .collect();
+            (tau.clone(), arms)
+        })
+        .collect();
+
+    let mut so = StaticOptimization::new(pattern, &f0, SoOptions::default()).expect("set up");
+    let blocks: Vec<String> = so.blocks().map(|(m, d)| format!("{}×{}", m.len(), d.len())).collect();
+    let n_dofs: usize = so.blocks().map(|(_, d)| d.len()).sum();
+    for (tau, arms) in &inputs {
+        let s = so.solve(tau, arms).expect("solves");
+        assert!(s.is_solved(), "{:?}", s.status);
+    }
+    let name = format!(
+        "static optimization per frame ({} muscles, {n_dofs} DOFs, blocks muscles×DOFs {})",
+        model.muscles.len(),
+        blocks.join(" ")
+    );
+    let mut k = 0;
+    c.bench_function(&name, |b| {
+        b.iter(|| {
+            let (tau, arms) = &inputs[k % inputs.len()];
+            k += 1;
+            let s = so.solve(black_box(tau), black_box(arms)).expect("solves");
+            black_box(s.objective)
+        })
+    });
+}
+
+criterion_group!(benches, bench_so);
+criterion_main!(benches);

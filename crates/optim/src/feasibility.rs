@@ -1,0 +1,338 @@
+//! The infeasibility of a whole motion (paper §7, eqs 28–30): K at n_s samples with forward
+//! repetition of the fibre lengths, and each Kᵢ's gradient with respect to x = (control points,
+//! t_f) (DESIGN §5).
+//!
+//! Gradients use the envelope theorem at each sample's QP optimum: with the QP's multipliers
+//! (z for the torque equalities, μ for the bounds), `dK = −zᵀ(dτ − dR f) + μ_loᵀ d(f^min/F0) −
+//! μ_hiᵀ d(f^max/F0) + d(the rest of K)`, and dτ, dR, df^{min,max} and the rest come from
+//! one-sided differences of the cheap parts (dynamics, geometry, Hill equilibria — never the
+//! QP) in each DOF's q, q̇, q̈ and in the sample interval. B-spline local support then maps
+//! them to the 4 control points per DOF that touch the sample, and to t_f. The previous fibre
+//! lengths are held fixed while differentiating (DESIGN §5).
+
+use sinew_core::kinematics::{KinematicsData, update_kinematics};
+
+use crate::bspline::CubicBasis;
+use crate::contact::ContactSchedule;
+use crate::motion::SplineMotion;
+use crate::sample::{
+    BodySetup, PlantedFeet, SampleResult, SampleWorkspace, accept_sample, evaluate_sample, prepare_dynamics,
+    prepare_muscles,
+};
+
+/// Step of the one-sided differences of the cheap per-sample parts.
+const STEP: f64 = 1e-6;
+
+/// A motion feasibility problem: the body, which model coordinates the motion moves, the
+/// contact schedule, the samples and the bounds on x.
+pub struct FeasibilityProblem {
+    /// The body.
+    pub body: BodySetup,
+    /// Motion DOF d moves model coordinate `dofs[d]`; other coordinates keep their defaults.
+    pub dofs: Vec<usize>,
+    /// Which feet support the body when.
+    pub schedule: ContactSchedule,
+    /// n_s.
+    pub n_samples: usize,
+    /// Where each phase's supporting feet are planted (sole vertices on the floor).
+    pub planted: Vec<PlantedFeet>,
+    /// Lower bounds on x.
+    pub lower: Vec<f64>,
+    /// Upper bounds on x.
+    pub upper: Vec<f64>,
+    /// Control points per DOF.
+    pub control_points: usize,
+    basis: CubicBasis,
+}
+
+/// A motion's evaluation.
+#[derive(Clone, Debug, Default)]
+pub struct Evaluation {
+    /// Per sample.
+    pub samples: Vec<SampleResult>,
+    /// ∇Kᵢ (dense, one per sample), when asked for.
+    pub gradients: Vec<Vec<f64>>,
+}
+
+impl Evaluation {
+    /// max Kᵢ.
+    pub fn max_k(&self) -> f64 {
+        self.samples.iter().map(|s| s.k).fold(0.0, f64::max)
+    }
+}
+
+impl FeasibilityProblem {
+    /// Sets up the problem for motions shaped like `initial` (its DOF count and control points).
+    /// The feet planted in each support phase are where `initial` has them at the phase start,
+    /// dropped onto the floor. x's bounds: each DOF's control points within its coordinate
+    /// range; t_f within `t_f_range`.
+    pub fn new(
+        body: BodySetup,
+        dofs: Vec<usize>,
+        initial: &SplineMotion,
+        schedule: ContactSchedule,
+        n_samples: usize,
+        t_f_range: (f64, f64),
+    ) -> Result<Self, String> {
+        schedule.validate()?;
+        if initial.dofs != dofs.len() {
+            return Err(format!(
+                "the motion has {} DOFs but {} coordinates are named",
+                initial.dofs,
+                dofs.len()
+            ));
+        }
+        if n_samples < 2 {
+            return Err(format!("at least 2 samples are needed, got {n_samples}"));
+        }
+        if let Some(&c) = dofs.iter().find(|&&c| c >= body.model.coordinates.len()) {
+            return Err(format!("coordinate index {c} is out of range"));
+        }
+        if !(t_f_range.0 > 0.0 && t_f_range.0 <= t_f_range.1) {
+            return Err(format!(
+                "t_f range [{}, {}] is not a positive interval",
+                t_f_range.0, t_f_range.1
+            ));
+        }
+        let m = initial.control_points;
+        let basis = CubicBasis::new(m)?;
+        let mut lower = Vec::with_capacity(dofs.len() * m + 1);
+        let mut upper = Vec::with_capacity(dofs.len() * m + 1);
+        for &c in &dofs {
+            let r = body.model.coordinates[c].range;
+            lower.extend(std::iter::repeat_n(r[0], m));
+            upper.extend(std::iter::repeat_n(r[1], m));
+        }
+        lower.push(t_f_range.0);
+        upper.push(t_f_range.1);
+        let mut problem = Self {
+            body,
+            dofs,
+            schedule,
+            n_samples,
+            planted: Vec::new(),
+            lower,
+            upper,
+            control_points: m,
+            basis,
+        };
+        problem.planted = problem.plant_feet(initial);
+        Ok(problem)
+    }
+
+    fn plant_feet(&self, motion: &SplineMotion) -> Vec<PlantedFeet> {
+        let model = &self.body.model;
+        let mut kin = KinematicsData::new(model);
+        let (mut mq, mut mqd, mut mqdd) = (
+            vec![0.0; self.dofs.len()],
+            vec![0.0; self.dofs.len()],
+            vec![0.0; self.dofs.len()],
+        );
+        let mut q = model.default_coordinates();
+        self.schedule
+            .phases
+            .iter()
+            .map(|phase| {
+                motion.evaluate(&self.basis, phase.start, &mut mq, &mut mqd, &mut mqdd);
+                self.scatter(&mq, &mut q);
+                update_kinematics(model, &mut kin, &q);
+                let drop = |s: usize| -> Vec<glam::DVec3> {
+                    let sole = &model.soles[s];
+                    sole.polygon
+                        .iter()
+                        .map(|v| {
+                            let p = kin.point(sole.body, *v);
+                            glam::DVec3::new(p.x, 0.0, p.z)
+                        })
+                        .collect()
+                };
+                PlantedFeet {
+                    left: drop(self.body.soles.0),
+                    right: drop(self.body.soles.1),
+                }
+            })
+            .collect()
+    }
+
+    /// Number of optimization variables.
+    pub fn n_variables(&self) -> usize {
+        self.dofs.len() * self.control_points + 1
+    }
+
+    /// Normalized time of sample i.
+    pub fn sample_u(&self, i: usize) -> f64 {
+        i as f64 / (self.n_samples - 1) as f64
+    }
+
+    fn phase_index(&self, u: f64) -> usize {
+        self.schedule
+            .phases
+            .iter()
+            .position(|p| u >= p.start && u < p.end)
+            .unwrap_or(self.schedule.phases.len() - 1)
+    }
+
+    /// Writes motion DOF values into a full coordinate vector (others untouched).
+    fn scatter(&self, values: &[f64], full: &mut [f64]) {
+        for (d, &c) in self.dofs.iter().enumerate() {
+            full[c] = values[d];
+        }
+    }
+
+    /// Evaluates sample `i` alone with the fibre lengths currently held in `ws.limits` as the
+    /// previous ones (no forward repetition): what the gradients differentiate.
+    pub fn sample_k(&self, motion: &SplineMotion, i: usize, ws: &mut SampleWorkspace) -> Result<SampleResult, String> {
+        let model = &self.body.model;
+        let nd = self.dofs.len();
+        let (mut mq, mut mqd, mut mqdd) = (vec![0.0; nd], vec![0.0; nd], vec![0.0; nd]);
+        let mut q = model.default_coordinates();
+        let mut qd = vec![0.0; q.len()];
+        let mut qdd = vec![0.0; q.len()];
+        let u = self.sample_u(i);
+        motion.evaluate(&self.basis, u, &mut mq, &mut mqd, &mut mqdd);
+        self.scatter(&mq, &mut q);
+        self.scatter(&mqd, &mut qd);
+        self.scatter(&mqdd, &mut qdd);
+        let dt = (i > 0).then_some(motion.t_f / (self.n_samples - 1) as f64);
+        let planted = &self.planted[self.phase_index(u)];
+        evaluate_sample(&self.body, ws, &q, &qd, &qdd, self.schedule.stance_at(u), dt, planted)
+    }
+
+    /// Evaluates every sample of `motion` (and, with `gradients`, every ∇Kᵢ). `ws` and
+    /// `scratch` are workspaces for this problem's body.
+    pub fn evaluate(
+        &self,
+        motion: &SplineMotion,
+        ws: &mut SampleWorkspace,
+        scratch: &mut SampleWorkspace,
+        gradients: bool,
+        out: &mut Evaluation,
+    ) -> Result<(), String> {
+        let model = &self.body.model;
+        let nd = self.dofs.len();
+        let (mut mq, mut mqd, mut mqdd) = (vec![0.0; nd], vec![0.0; nd], vec![0.0; nd]);
+        let mut q = model.default_coordinates();
+        let mut qd = vec![0.0; q.len()];
+        let mut qdd = vec![0.0; q.len()];
+        let dt = motion.t_f / (self.n_samples - 1) as f64;
+        ws.limits.reset();
+        out.samples.clear();
+        if gradients {
+            out.gradients.resize(self.n_samples, Vec::new());
+        }
+        for i in 0..self.n_samples {
+            let u = self.sample_u(i);
+            motion.evaluate(&self.basis, u, &mut mq, &mut mqd, &mut mqdd);
+            self.scatter(&mq, &mut q);
+            self.scatter(&mqd, &mut qd);
+            self.scatter(&mqdd, &mut qdd);
+            let stance = self.schedule.stance_at(u);
+            let planted = &self.planted[self.phase_index(u)];
+            let sample_dt = (i > 0).then_some(dt);
+            let result = evaluate_sample(&self.body, ws, &q, &qd, &qdd, stance, sample_dt, planted)
+                .map_err(|e| format!("sample {i} (u = {u:.3}): {e}"))?;
+            if gradients {
+                let g = &mut out.gradients[i];
+                g.clear();
+                g.resize(self.n_variables(), 0.0);
+                self.sample_gradient(ws, scratch, motion, u, (&q, &qd, &qdd), stance, sample_dt, planted, g)
+                    .map_err(|e| format!("sample {i} (u = {u:.3}) gradient: {e}"))?;
+            }
+            out.samples.push(result);
+            accept_sample(&self.body, ws).map_err(|e| format!("sample {i}: {e}"))?;
+        }
+        Ok(())
+    }
+
+    /// The change of this sample's K for the cheap-part change held in `scratch` (relative to
+    /// the solved sample in `ws`); `muscles` says whether arms and limits were recomputed.
+    fn delta_k(&self, ws: &SampleWorkspace, scratch: &SampleWorkspace, muscles: bool) -> f64 {
+        let sol = &ws.qp.solution;
+        let (base, pert) = (&ws.terms, &scratch.terms);
+        let mut d = pert.other - base.other;
+        for (row, ms) in self.body.pattern.muscles_of_dof.iter().enumerate() {
+            let mut dtau = pert.tau_rows[row] - base.tau_rows[row];
+            if muscles {
+                for (k, &m) in ms.iter().enumerate() {
+                    dtau -= (pert.arms[row][k] - base.arms[row][k]) * ws.forces[m];
+                }
+            }
+            d -= sol.dual_torque[row] * dtau;
+        }
+        if muscles {
+            for m in 0..ws.f0.len() {
+                let dlo = scratch.limits.min[m] - ws.limits.min[m];
+                let dhi = scratch.limits.max[m] - ws.limits.max[m];
+                d += (sol.dual_lower[m] * dlo - sol.dual_upper[m] * dhi) / ws.f0[m];
+            }
+        }
+        d
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn sample_gradient(
+        &self,
+        ws: &SampleWorkspace,
+        scratch: &mut SampleWorkspace,
+        motion: &SplineMotion,
+        u: f64,
+        (q, qd, qdd): (&[f64], &[f64], &[f64]),
+        stance: crate::contact::Stance,
+        dt: Option<f64>,
+        planted: &PlantedFeet,
+        g: &mut [f64],
+    ) -> Result<(), String> {
+        let body = &self.body;
+        scratch
+            .limits
+            .previous_fiber_length
+            .copy_from_slice(&ws.limits.previous_fiber_length);
+        scratch.limits.has_previous = ws.limits.has_previous;
+        scratch
+            .limits
+            .fiber_length_at_min
+            .copy_from_slice(&ws.limits.fiber_length_at_min);
+        scratch
+            .limits
+            .fiber_length_at_max
+            .copy_from_slice(&ws.limits.fiber_length_at_max);
+        scratch.limits.warm_start = true;
+        scratch.terms.arms.clone_from(&ws.terms.arms);
+        let at = self.basis.evaluate(u);
+        let m = self.control_points;
+        let t_f = motion.t_f;
+        let (mut qp, mut qdp, mut qddp) = (q.to_vec(), qd.to_vec(), qdd.to_vec());
+        let mut dk_dt_f = 0.0;
+        for (d, &c) in self.dofs.iter().enumerate() {
+            // q direction: everything changes.
+            qp[c] = q[c] + STEP;
+            prepare_dynamics(body, scratch, &qp, qd, qdd, stance, planted);
+            prepare_muscles(body, scratch, &qp, dt)?;
+            let gq = self.delta_k(ws, scratch, true) / STEP;
+            qp[c] = q[c];
+            // q̇ and q̈ directions: only the dynamics.
+            qdp[c] = qd[c] + STEP;
+            prepare_dynamics(body, scratch, q, &qdp, qdd, stance, planted);
+            let gqd = self.delta_k(ws, scratch, false) / STEP;
+            qdp[c] = qd[c];
+            qddp[c] = qdd[c] + STEP;
+            prepare_dynamics(body, scratch, q, qd, &qddp, stance, planted);
+            let gqdd = self.delta_k(ws, scratch, false) / STEP;
+            qddp[c] = qdd[c];
+            for a in 0..4 {
+                let j = d * m + at.first + a;
+                g[j] = gq * at.value[a] + gqd * at.d1[a] / t_f + gqdd * at.d2[a] / (t_f * t_f);
+            }
+            dk_dt_f += gqd * (-qd[c] / t_f) + gqdd * (-2.0 * qdd[c] / t_f);
+        }
+        // The fibre velocity's sample interval dt = t_f / (n_s − 1).
+        if let Some(dt) = dt {
+            prepare_dynamics(body, scratch, q, qd, qdd, stance, planted);
+            prepare_muscles(body, scratch, q, Some(dt * (1.0 + STEP)))?;
+            let gdt = self.delta_k(ws, scratch, true) / (dt * STEP);
+            dk_dt_f += gdt * dt / t_f;
+        }
+        g[self.n_variables() - 1] = dk_dt_f;
+        Ok(())
+    }
+}

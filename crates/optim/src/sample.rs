@@ -1,0 +1,370 @@
+//! Per-sample physics (DESIGN §4, paper §§5, 7): from q, q̇, q̈ at one sample, the ground
+//! wrench, ZMP and balance term s (eq 16), the foot loads (the double-support split of §5.2),
+//! joint torques with the feet loaded, muscle force limits from Hill equilibrium (eqs 5–7),
+//! the feasibility QP (eqs 26–27) and the infeasibility K = |τ_ext|² + s² (eq 28).
+//!
+//! Degrees of freedom fall in four kinds: the floating base (its rows vanish when the feet carry
+//! the ground wrench; without support the wrench is counted in s), muscle-driven (crossed by
+//! a muscle: the QP), torque-driven (a coordinate `strength`: τ_ext is the excess over it) and
+//! unactuated (all of their torque is τ_ext). A supporting foot must stay where the user
+//! planted it: its sole vertices' distance from their planted places, weighted by body weight,
+//! is added to K (this is Sinew's choice for the planted-foot constraint; see DESIGN §3).
+
+use glam::DVec3;
+use sinew_core::Model;
+use sinew_dynamics::balance::{SupportPolygon, balance_term, foot_loads, ground_wrench, inverse_distance_weights, zmp};
+use sinew_dynamics::center_of_mass::center_of_mass;
+use sinew_dynamics::{DynamicsData, ExternalForce, MultibodyModel, rnea};
+use sinew_muscle::edits::MuscleEdits;
+use sinew_muscle::limits::{ForceLimits, HillModel};
+use sinew_muscle::{GeometryPlan, MuscleGeometry};
+
+use crate::contact::Stance;
+use crate::force_sharing::{CrossingPattern, Feasibility};
+
+/// Weight of the effort term that makes the QP's forces unique.
+pub const EFFORT_WEIGHT: f64 = 1e-6;
+
+/// Everything about the body that the samples share (immutable).
+pub struct BodySetup {
+    /// The musculoskeletal model.
+    pub model: Model,
+    /// Its rigid-body tree.
+    pub tree: MultibodyModel,
+    /// Its muscle geometry plan.
+    pub plan: GeometryPlan,
+    /// Its Hill muscles.
+    pub hill: HillModel,
+    /// Strength edits (scaled or removed muscles).
+    pub edits: MuscleEdits,
+    /// Model coordinates of the floating base (the root joint).
+    pub root_dofs: Vec<usize>,
+    /// Model coordinates crossed by muscles (the QP's rows), in model order.
+    pub muscle_dofs: Vec<usize>,
+    /// Model coordinates driven by ideal torques, with their strength.
+    pub torque_dofs: Vec<(usize, f64)>,
+    /// Model coordinates with no actuator at all.
+    pub unactuated_dofs: Vec<usize>,
+    /// The QP's crossing pattern (rows = `muscle_dofs`).
+    pub pattern: CrossingPattern,
+    /// Index into `model.soles` of the left and right soles.
+    pub soles: (usize, usize),
+    /// Body weight m·g (N).
+    pub weight: f64,
+}
+
+impl BodySetup {
+    /// Sets up `model` with `edits`. Needs a left and a right sole (bodies named `*_l`/`*_r`).
+    pub fn new(model: Model, edits: MuscleEdits) -> Result<Self, String> {
+        let tree = MultibodyModel::from_model(&model).map_err(|e| e.to_string())?;
+        let plan = GeometryPlan::new(&model)?;
+        let hill = HillModel::new(&model).map_err(|e| e.to_string())?;
+        let root_joints: Vec<usize> = (0..model.joints.len())
+            .filter(|&j| model.joints[j].parent.is_none())
+            .collect();
+        let n = model.coordinates.len();
+        let root_dofs: Vec<usize> = (0..n)
+            .filter(|&c| root_joints.contains(&model.coordinates[c].joint))
+            .collect();
+        let mut crossed = vec![Vec::new(); n];
+        for m in 0..model.muscles.len() {
+            for c in plan.crossed_coordinates(m) {
+                crossed[c].push(m);
+            }
+        }
+        let mut muscle_dofs = Vec::new();
+        let mut torque_dofs = Vec::new();
+        let mut unactuated_dofs = Vec::new();
+        for c in 0..n {
+            if root_dofs.contains(&c) || model.is_dependent(c) {
+                continue;
+            }
+            if !crossed[c].is_empty() {
+                muscle_dofs.push(c);
+            } else if let Some(s) = model.coordinates[c].strength {
+                torque_dofs.push((c, s));
+            } else {
+                unactuated_dofs.push(c);
+            }
+        }
+        let pattern = CrossingPattern {
+            n_muscles: model.muscles.len(),
+            muscles_of_dof: muscle_dofs.iter().map(|&c| crossed[c].clone()).collect(),
+        };
+        let sole_of = |suffix: &str| {
+            model
+                .soles
+                .iter()
+                .position(|s| model.bodies[s.body].name.ends_with(suffix))
+        };
+        let soles = match (sole_of("_l"), sole_of("_r")) {
+            (Some(l), Some(r)) => (l, r),
+            _ => return Err("the model needs a left and a right sole (bodies ending in _l and _r)".into()),
+        };
+        let weight = tree.total_mass() * model.gravity.length();
+        Ok(Self {
+            model,
+            tree,
+            plan,
+            hill,
+            edits,
+            root_dofs,
+            muscle_dofs,
+            torque_dofs,
+            unactuated_dofs,
+            pattern,
+            soles,
+            weight,
+        })
+    }
+}
+
+/// Where the feet were planted: ground positions of each sole's vertices (on the floor).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PlantedFeet {
+    /// Left sole vertices.
+    pub left: Vec<DVec3>,
+    /// Right sole vertices.
+    pub right: Vec<DVec3>,
+}
+
+/// The outcome of one sample.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SampleResult {
+    /// K = |τ_ext|² + s² + planted-foot term (N²·m²).
+    pub k: f64,
+    /// |τ_ext|² over muscle-, torque-driven and unactuated DOFs.
+    pub tau_ext_squared: f64,
+    /// The balance term s (N·m).
+    pub balance: f64,
+    /// The planted-foot term (N²·m²).
+    pub planted: f64,
+    /// The ZMP, if the ground is pressed.
+    pub zmp: Option<DVec3>,
+    /// The centre of mass.
+    pub com: DVec3,
+}
+
+/// The parts of a sample computed before the QP (cheap: dynamics, geometry, force limits).
+#[derive(Clone, Debug, Default)]
+pub struct SampleTerms {
+    /// Torques of the muscle-driven DOFs (QP rows).
+    pub tau_rows: Vec<f64>,
+    /// Moment arms per QP row, in the pattern's muscle order.
+    pub arms: Vec<Vec<f64>>,
+    /// Everything of K that is not the QP: torque-driven excess², unactuated τ², s², planted.
+    pub other: f64,
+    /// τ_ext² of the torque-driven and unactuated DOFs.
+    pub torque_driven_squared: f64,
+    /// s.
+    pub balance: f64,
+    /// The planted-foot term.
+    pub planted: f64,
+    /// ZMP.
+    pub zmp: Option<DVec3>,
+    /// Centre of mass.
+    pub com: DVec3,
+}
+
+/// Reusable per-thread scratch for samples.
+pub struct SampleWorkspace {
+    /// Rigid-body workspace.
+    pub dynamics: DynamicsData,
+    /// Muscle geometry at the sample.
+    pub geometry: MuscleGeometry,
+    /// Force limits and the forward-repeated fibre lengths.
+    pub limits: ForceLimits,
+    /// The feasibility QP.
+    pub qp: Feasibility,
+    /// The pre-QP terms.
+    pub terms: SampleTerms,
+    /// Solved muscle forces (N).
+    pub forces: Vec<f64>,
+    /// τ_ext per model coordinate (zero for the floating base).
+    pub tau_ext: Vec<f64>,
+    /// The generalized forces with the feet loaded.
+    pub tau: Vec<f64>,
+    /// F0 per muscle.
+    pub f0: Vec<f64>,
+    polygon: SupportPolygon,
+    foot: SupportPolygon,
+    loads: Vec<ExternalForce>,
+}
+
+impl SampleWorkspace {
+    /// A workspace for `setup`.
+    pub fn new(setup: &BodySetup) -> Self {
+        let f0 = setup.model.muscles.iter().map(|m| m.max_isometric_force).collect();
+        Self {
+            dynamics: DynamicsData::new(&setup.tree),
+            geometry: MuscleGeometry::new(&setup.model, &setup.plan),
+            limits: ForceLimits::new(&setup.hill),
+            qp: Feasibility::new(setup.pattern.clone(), EFFORT_WEIGHT),
+            terms: SampleTerms {
+                tau_rows: vec![0.0; setup.muscle_dofs.len()],
+                arms: setup
+                    .pattern
+                    .muscles_of_dof
+                    .iter()
+                    .map(|ms| vec![0.0; ms.len()])
+                    .collect(),
+                ..Default::default()
+            },
+            forces: vec![0.0; setup.model.muscles.len()],
+            tau_ext: vec![0.0; setup.model.coordinates.len()],
+            tau: vec![0.0; setup.model.coordinates.len()],
+            f0,
+            polygon: SupportPolygon::with_capacity(16),
+            foot: SupportPolygon::with_capacity(8),
+            loads: Vec::with_capacity(2),
+        }
+    }
+}
+
+/// The dynamics part of a sample: ground wrench, s, planted feet, foot loads, the torques with
+/// the feet loaded, and the torque-driven/unactuated terms.
+#[allow(clippy::too_many_arguments)]
+pub fn prepare_dynamics(
+    setup: &BodySetup,
+    ws: &mut SampleWorkspace,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+    stance: Stance,
+    planted: &PlantedFeet,
+) {
+    let model = &setup.model;
+    let tree = &setup.tree;
+    rnea(tree, &mut ws.dynamics, q, qd, qdd, &[]);
+    let wrench = ground_wrench(tree, &ws.dynamics);
+    let com = center_of_mass(tree, &ws.dynamics);
+    let (left, right) = (&model.soles[setup.soles.0], &model.soles[setup.soles.1]);
+    let mut supporting: [&sinew_core::model::Sole; 2] = [left, right];
+    let n_support = match (stance.left(), stance.right()) {
+        (true, true) => 2,
+        (true, false) => 1,
+        (false, true) => {
+            supporting[0] = right;
+            1
+        }
+        (false, false) => 0,
+    };
+    ws.polygon.update(&ws.dynamics, &supporting[..n_support]);
+    let balance = balance_term(&wrench, &ws.polygon, com, n_support > 0);
+    let mut planted_error = 0.0;
+    for (on, sole, reference) in [
+        (stance.left(), left, &planted.left),
+        (stance.right(), right, &planted.right),
+    ] {
+        if on {
+            for (v, r) in sole.polygon.iter().zip(reference) {
+                planted_error += (ws.dynamics.point(sole.body, *v) - *r).length_squared();
+            }
+        }
+    }
+    let planted_term = setup.weight * setup.weight * planted_error;
+    let weights = if stance == Stance::Both {
+        ws.foot.update(&ws.dynamics, &[left]);
+        let lc = ws.foot.centroid();
+        ws.foot.update(&ws.dynamics, &[right]);
+        let rc = ws.foot.centroid();
+        inverse_distance_weights(com, lc, rc)
+    } else {
+        (0.0, 0.0)
+    };
+    foot_loads(&wrench, left.body, right.body, stance.support(), weights, &mut ws.loads);
+    // Without support the floating-base rows are the unsupplied wrench, counted in s.
+    let tau = rnea(tree, &mut ws.dynamics, q, qd, qdd, &ws.loads);
+    ws.tau.copy_from_slice(tau);
+    for (row, &c) in setup.muscle_dofs.iter().enumerate() {
+        ws.terms.tau_rows[row] = ws.tau[c];
+    }
+    let mut torque_driven = 0.0;
+    ws.tau_ext.fill(0.0);
+    for &(c, strength) in &setup.torque_dofs {
+        let t = ws.tau[c];
+        let excess = (t.abs() - strength).max(0.0) * t.signum();
+        ws.tau_ext[c] = excess;
+        torque_driven += excess * excess;
+    }
+    for &c in &setup.unactuated_dofs {
+        ws.tau_ext[c] = ws.tau[c];
+        torque_driven += ws.tau[c] * ws.tau[c];
+    }
+    let t = &mut ws.terms;
+    t.torque_driven_squared = torque_driven;
+    t.balance = balance;
+    t.planted = planted_term;
+    t.other = torque_driven + balance * balance + planted_term;
+    t.zmp = zmp(&wrench);
+    t.com = com;
+}
+
+/// The muscle part of a sample: geometry, moment arms of the QP rows, force limits (eqs 5–7)
+/// from the workspace's previous fibre lengths and `dt` (None: static).
+pub fn prepare_muscles(setup: &BodySetup, ws: &mut SampleWorkspace, q: &[f64], dt: Option<f64>) -> Result<(), String> {
+    ws.geometry.update(&setup.model, &setup.plan, q);
+    ws.limits
+        .compute(&setup.hill, &ws.geometry.lengths, dt, &setup.edits)
+        .map_err(|e| e.to_string())?;
+    for (row, &c) in setup.muscle_dofs.iter().enumerate() {
+        for (k, &m) in setup.pattern.muscles_of_dof[row].iter().enumerate() {
+            ws.terms.arms[row][k] = ws.geometry.moment_arm(&setup.plan, m, c);
+        }
+    }
+    Ok(())
+}
+
+/// Solves the feasibility QP on the prepared terms and assembles K.
+pub fn solve_sample(setup: &BodySetup, ws: &mut SampleWorkspace) -> Result<SampleResult, String> {
+    let solution = ws
+        .qp
+        .solve(
+            &ws.terms.tau_rows,
+            &ws.terms.arms,
+            &ws.f0,
+            &ws.limits.min,
+            &ws.limits.max,
+        )
+        .map_err(|e| e.to_string())?;
+    ws.forces.copy_from_slice(&solution.forces);
+    for (row, &c) in setup.muscle_dofs.iter().enumerate() {
+        ws.tau_ext[c] = solution.tau_ext[row];
+    }
+    let t = &ws.terms;
+    let tau_ext_squared = solution.tau_ext_squared + t.torque_driven_squared;
+    Ok(SampleResult {
+        k: solution.tau_ext_squared + t.other,
+        tau_ext_squared,
+        balance: t.balance,
+        planted: t.planted,
+        zmp: t.zmp,
+        com: t.com,
+    })
+}
+
+/// Evaluates one sample (q, q̇, q̈ as full model coordinate vectors). Uses `ws.limits`'
+/// previous fibre lengths and does not advance them (see [`accept_sample`]).
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate_sample(
+    setup: &BodySetup,
+    ws: &mut SampleWorkspace,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+    stance: Stance,
+    dt: Option<f64>,
+    planted: &PlantedFeet,
+) -> Result<SampleResult, String> {
+    prepare_dynamics(setup, ws, q, qd, qdd, stance, planted);
+    prepare_muscles(setup, ws, q, dt)?;
+    solve_sample(setup, ws)
+}
+
+/// Forward repetition (paper §5.3): the fibre lengths of the forces just solved become the
+/// previous fibre lengths of the next sample.
+pub fn accept_sample(setup: &BodySetup, ws: &mut SampleWorkspace) -> Result<(), String> {
+    ws.limits
+        .accept_forces(&setup.hill, &ws.geometry.lengths, &ws.forces, &setup.edits)
+        .map_err(|e| e.to_string())
+}
