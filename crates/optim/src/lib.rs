@@ -7,5 +7,7 @@ pub mod feasibility;
 pub mod force_sharing;
 pub mod kick;
 pub mod motion;
+pub mod repair;
 pub mod sample;
+pub mod sqp;
 pub mod static_optimization;

@@ -1,0 +1,401 @@
+//! A minimax SQP (paper eqs 31–34, DESIGN §5) as an argmin `Solver`: minimize Φ(x) = maxᵢ Kᵢ(x)
+//! subject to bounds. Each iteration solves, with Clarabel, the epigraph QP
+//!
+//! `min_{d,γ} ½ dᵀHd + γ  s.t.  Kᵢ + ∇Kᵢᵀd ≤ γ,  x_min ≤ x + d ≤ x_max,  |d| ≤ Δ`,
+//!
+//! line-searches on Φ (Armijo on the QP's predicted decrease γ − Φ), and updates H by BFGS with
+//! Powell's damping (H₀ = I) on the gradient of the Lagrangian Σ μᵢ Kᵢ (μ: the QP's multipliers).
+//! A box trust region Δ keeps early BFGS steps sane and shrinks when a line search fails.
+//!
+//! The iteration logic knows nothing of muscles: problems implement [`MinimaxProblem`]
+//! (Clarabel.rs's split of solver core and problem, DESIGN §9).
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use argmin::core::{Error as ArgminError, IterState, KV, Problem, Solver, State, TerminationReason, TerminationStatus};
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use nalgebra::{DMatrix, DVector};
+
+/// A problem the minimax SQP can solve.
+pub trait MinimaxProblem {
+    /// Number of variables.
+    fn n_variables(&self) -> usize;
+    /// Lower bounds of x.
+    fn lower(&self) -> &[f64];
+    /// Upper bounds of x.
+    fn upper(&self) -> &[f64];
+    /// The values Kᵢ(x) into `k`, and with `gradients` every ∇Kᵢ into `g`.
+    fn evaluate(&mut self, x: &[f64], gradients: bool, k: &mut Vec<f64>, g: &mut Vec<Vec<f64>>) -> Result<(), String>;
+}
+
+/// The state argmin carries: x (`Vec<f64>`), cost Φ (`f64`).
+pub type SqpState = IterState<Vec<f64>, (), (), (), (), f64>;
+
+/// Settings of the minimax SQP.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SqpSettings {
+    /// Initial trust-region half-width per variable.
+    pub trust_region: f64,
+    /// Smallest trust region before giving up.
+    pub min_trust_region: f64,
+    /// Armijo fraction of the predicted decrease.
+    pub armijo: f64,
+    /// Step halvings per line search.
+    pub max_halvings: usize,
+}
+
+impl Default for SqpSettings {
+    fn default() -> Self {
+        Self {
+            trust_region: 0.3,
+            min_trust_region: 1e-6,
+            armijo: 0.1,
+            max_halvings: 6,
+        }
+    }
+}
+
+/// The minimax SQP solver.
+pub struct MinimaxSqp {
+    settings: SqpSettings,
+    cancel: Arc<AtomicBool>,
+    hessian: DMatrix<f64>,
+    k: Vec<f64>,
+    g: Vec<Vec<f64>>,
+    k_trial: Vec<f64>,
+    g_trial: Vec<Vec<f64>>,
+    trust: f64,
+    stop: Option<TerminationReason>,
+}
+
+impl MinimaxSqp {
+    /// A solver; setting `cancel` from another thread stops it after the current iteration.
+    pub fn new(settings: SqpSettings, cancel: Arc<AtomicBool>) -> Self {
+        let trust = settings.trust_region;
+        Self {
+            settings,
+            cancel,
+            hessian: DMatrix::zeros(0, 0),
+            k: Vec::new(),
+            g: Vec::new(),
+            k_trial: Vec::new(),
+            g_trial: Vec::new(),
+            trust,
+            stop: None,
+        }
+    }
+
+    /// The values Kᵢ at the current iterate.
+    pub fn current_k(&self) -> &[f64] {
+        &self.k
+    }
+}
+
+fn max_of(k: &[f64]) -> f64 {
+    k.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// The step QP's answer.
+struct Step {
+    d: Vec<f64>,
+    gamma: f64,
+    multipliers: Vec<f64>,
+}
+
+fn solve_step(
+    h: &DMatrix<f64>,
+    k: &[f64],
+    g: &[Vec<f64>],
+    x: &[f64],
+    lower: &[f64],
+    upper: &[f64],
+    trust: f64,
+) -> Result<Step, String> {
+    let n = x.len();
+    let ns = k.len();
+    let nvar = n + 1;
+    // P: H's upper triangle (column-major), zero for γ.
+    let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
+    for j in 0..n {
+        for i in 0..=j {
+            let v = 0.5 * (h[(i, j)] + h[(j, i)]);
+            if v != 0.0 {
+                rowval.push(i);
+                nzval.push(v);
+            }
+        }
+        colptr.push(rowval.len());
+    }
+    colptr.push(rowval.len());
+    let p = CscMatrix::new(nvar, nvar, colptr, rowval, nzval);
+    let mut q = vec![0.0; nvar];
+    q[n] = 1.0;
+    // A: sample rows [∇Kᵢ, −1] ≤ −Kᵢ; then d ≤ min(upper − x, Δ); −d ≤ min(x − lower, Δ).
+    let rows = ns + 2 * n;
+    let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
+    for j in 0..n {
+        for (i, gi) in g.iter().enumerate() {
+            if gi[j] != 0.0 {
+                rowval.push(i);
+                nzval.push(gi[j]);
+            }
+        }
+        rowval.push(ns + j);
+        nzval.push(1.0);
+        rowval.push(ns + n + j);
+        nzval.push(-1.0);
+        colptr.push(rowval.len());
+    }
+    for i in 0..ns {
+        rowval.push(i);
+        nzval.push(-1.0);
+    }
+    colptr.push(rowval.len());
+    let a = CscMatrix::new(rows, nvar, colptr, rowval, nzval);
+    let mut b = Vec::with_capacity(rows);
+    b.extend(k.iter().map(|v| -v));
+    for j in 0..n {
+        b.push((upper[j] - x[j]).max(0.0).min(trust));
+    }
+    for j in 0..n {
+        b.push((x[j] - lower[j]).max(0.0).min(trust));
+    }
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(100)
+        .build()
+        .map_err(|e| format!("{e:?}"))?;
+    let cones = [SupportedConeT::NonnegativeConeT(rows)];
+    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| e.to_string())?;
+    solver.solve();
+    match solver.solution.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+        other => return Err(format!("the step QP stopped: {other:?}")),
+    }
+    let sol = &solver.solution;
+    Ok(Step {
+        d: sol.x[..n].to_vec(),
+        gamma: sol.x[n],
+        multipliers: sol.z[..ns].to_vec(),
+    })
+}
+
+/// BFGS with Powell's damping: keeps H positive definite.
+fn damped_bfgs(h: &mut DMatrix<f64>, s: &[f64], y: &[f64]) {
+    let s = DVector::from_column_slice(s);
+    let mut y = DVector::from_column_slice(y);
+    let hs = &*h * &s;
+    let shs = s.dot(&hs);
+    if shs <= 1e-16 {
+        return;
+    }
+    let sy = s.dot(&y);
+    if sy < 0.2 * shs {
+        let theta = 0.8 * shs / (shs - sy);
+        y = &y * theta + &hs * (1.0 - theta);
+    }
+    let sy = s.dot(&y);
+    if sy <= 1e-16 {
+        return;
+    }
+    *h += &y * y.transpose() / sy - &hs * hs.transpose() / shs;
+}
+
+impl<O: MinimaxProblem> Solver<O, SqpState> for MinimaxSqp {
+    fn name(&self) -> &str {
+        "Sinew minimax SQP"
+    }
+
+    fn init(&mut self, problem: &mut Problem<O>, state: SqpState) -> Result<(SqpState, Option<KV>), ArgminError> {
+        let op = problem.problem.as_mut().ok_or_else(|| ArgminError::msg("no problem"))?;
+        let x = state
+            .get_param()
+            .cloned()
+            .ok_or_else(|| ArgminError::msg("no initial x: configure the state's param"))?;
+        if x.len() != op.n_variables() {
+            return Err(ArgminError::msg(format!(
+                "x has {} values, the problem {}",
+                x.len(),
+                op.n_variables()
+            )));
+        }
+        // Start inside the bounds.
+        let x: Vec<f64> = x
+            .iter()
+            .zip(op.lower())
+            .zip(op.upper())
+            .map(|((v, l), u)| v.clamp(*l, *u))
+            .collect();
+        op.evaluate(&x, true, &mut self.k, &mut self.g)
+            .map_err(ArgminError::msg)?;
+        self.hessian = DMatrix::identity(x.len(), x.len());
+        let phi = max_of(&self.k);
+        Ok((state.param(x).cost(phi), None))
+    }
+
+    fn next_iter(
+        &mut self,
+        problem: &mut Problem<O>,
+        mut state: SqpState,
+    ) -> Result<(SqpState, Option<KV>), ArgminError> {
+        if self.cancel.load(Ordering::Relaxed) {
+            self.stop = Some(TerminationReason::SolverExit("cancelled".into()));
+            return Ok((state, None));
+        }
+        let op = problem.problem.as_mut().ok_or_else(|| ArgminError::msg("no problem"))?;
+        let x = state.take_param().ok_or_else(|| ArgminError::msg("no x"))?;
+        let phi = max_of(&self.k);
+        let step = solve_step(&self.hessian, &self.k, &self.g, &x, op.lower(), op.upper(), self.trust)
+            .map_err(ArgminError::msg)?;
+        let predicted = step.gamma - phi;
+        if predicted > -1e-14 * phi.abs().max(1e-300) {
+            self.stop = Some(TerminationReason::SolverConverged);
+            return Ok((state.param(x).cost(phi), Some(argmin::kv!("predicted" => predicted;))));
+        }
+        let mut alpha = 1.0;
+        let mut accepted = None;
+        for _ in 0..=self.settings.max_halvings {
+            let trial: Vec<f64> = x.iter().zip(&step.d).map(|(v, d)| v + alpha * d).collect();
+            op.evaluate(&trial, false, &mut self.k_trial, &mut self.g_trial)
+                .map_err(ArgminError::msg)?;
+            let phi_trial = max_of(&self.k_trial);
+            if phi_trial <= phi + self.settings.armijo * alpha * predicted {
+                accepted = Some((trial, phi_trial));
+                break;
+            }
+            alpha *= 0.5;
+        }
+        let Some((x_new, _)) = accepted else {
+            self.trust *= 0.25;
+            if self.trust < self.settings.min_trust_region {
+                self.stop = Some(TerminationReason::SolverExit(
+                    "line search failed at the smallest trust region".into(),
+                ));
+            }
+            let kv = argmin::kv!("alpha" => 0.0; "trust_region" => self.trust;);
+            return Ok((state.param(x).cost(phi), Some(kv)));
+        };
+        op.evaluate(&x_new, true, &mut self.k_trial, &mut self.g_trial)
+            .map_err(ArgminError::msg)?;
+        let phi_new = max_of(&self.k_trial);
+        // BFGS on the Lagrangian's gradient Σ μᵢ ∇Kᵢ.
+        let n = x.len();
+        let s: Vec<f64> = (0..n).map(|j| x_new[j] - x[j]).collect();
+        let mut y = vec![0.0; n];
+        for (i, mu) in step.multipliers.iter().enumerate() {
+            if *mu > 0.0 {
+                for j in 0..n {
+                    y[j] += mu * (self.g_trial[i][j] - self.g[i][j]);
+                }
+            }
+        }
+        damped_bfgs(&mut self.hessian, &s, &y);
+        std::mem::swap(&mut self.k, &mut self.k_trial);
+        std::mem::swap(&mut self.g, &mut self.g_trial);
+        if alpha == 1.0 {
+            self.trust = (self.trust * 2.0).min(4.0 * self.settings.trust_region);
+        }
+        let kv = argmin::kv!("alpha" => alpha; "trust_region" => self.trust; "predicted" => predicted;);
+        Ok((state.param(x_new).cost(phi_new), Some(kv)))
+    }
+
+    fn terminate(&mut self, _state: &SqpState) -> TerminationStatus {
+        match self.stop.take() {
+            Some(reason) => TerminationStatus::Terminated(reason),
+            None => TerminationStatus::NotTerminated,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use argmin::core::Executor;
+
+    /// max of three smooth functions of 2 variables with a known minimax point.
+    struct ThreeParabolas {
+        lower: Vec<f64>,
+        upper: Vec<f64>,
+    }
+
+    impl MinimaxProblem for ThreeParabolas {
+        fn n_variables(&self) -> usize {
+            2
+        }
+        fn lower(&self) -> &[f64] {
+            &self.lower
+        }
+        fn upper(&self) -> &[f64] {
+            &self.upper
+        }
+        fn evaluate(
+            &mut self,
+            x: &[f64],
+            gradients: bool,
+            k: &mut Vec<f64>,
+            g: &mut Vec<Vec<f64>>,
+        ) -> Result<(), String> {
+            let (a, b) = (x[0], x[1]);
+            k.clear();
+            k.extend([
+                (a - 1.0).powi(2) + b * b,
+                (a + 1.0).powi(2) + b * b,
+                a * a + (b - 2.0).powi(2),
+            ]);
+            if gradients {
+                g.clear();
+                g.push(vec![2.0 * (a - 1.0), 2.0 * b]);
+                g.push(vec![2.0 * (a + 1.0), 2.0 * b]);
+                g.push(vec![2.0 * a, 2.0 * (b - 2.0)]);
+            }
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn finds_the_minimax_point() {
+        // max of the three is minimized where all three are equal: a = 0, b = 3/4, Φ = 1 + 9/16.
+        let problem = ThreeParabolas {
+            lower: vec![-5.0, -5.0],
+            upper: vec![5.0, 5.0],
+        };
+        let solver = MinimaxSqp::new(SqpSettings::default(), Arc::new(AtomicBool::new(false)));
+        let res = Executor::new(problem, solver)
+            .configure(|s| s.param(vec![3.0, -2.0]).max_iters(100))
+            .run()
+            .unwrap();
+        let x = res.state.get_best_param().unwrap().clone();
+        assert!((x[0]).abs() < 1e-5 && (x[1] - 0.75).abs() < 1e-5, "{x:?}");
+        assert!((res.state.get_best_cost() - 1.5625).abs() < 1e-8);
+    }
+
+    #[test]
+    fn respects_bounds_and_stops_on_cancel() {
+        let problem = ThreeParabolas {
+            lower: vec![-5.0, 1.0],
+            upper: vec![5.0, 5.0],
+        };
+        let solver = MinimaxSqp::new(SqpSettings::default(), Arc::new(AtomicBool::new(false)));
+        let res = Executor::new(problem, solver)
+            .configure(|s| s.param(vec![3.0, 4.0]).max_iters(100))
+            .run()
+            .unwrap();
+        let x = res.state.get_best_param().unwrap();
+        assert!(
+            x[1] >= 1.0 - 1e-9 && (x[0]).abs() < 1e-5 && (x[1] - 1.0).abs() < 1e-6,
+            "{x:?}"
+        );
+        let cancel = Arc::new(AtomicBool::new(true));
+        let problem = ThreeParabolas {
+            lower: vec![-5.0, -5.0],
+            upper: vec![5.0, 5.0],
+        };
+        let res = Executor::new(problem, MinimaxSqp::new(SqpSettings::default(), cancel))
+            .configure(|s| s.param(vec![3.0, -2.0]).max_iters(100))
+            .run()
+            .unwrap();
+        assert!(res.state.get_iter() <= 1);
+    }
+}

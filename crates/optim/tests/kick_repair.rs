@@ -1,0 +1,55 @@
+//! The paper's kick (§9.1): the sketched motion is infeasible; feasibility repair drives
+//! max K to ε, and the result stays feasible between the samples.
+
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+use sinew_core::default_model::default_model;
+use sinew_muscle::edits::MuscleEdits;
+use sinew_optim::feasibility::{Evaluation, FeasibilityProblem};
+use sinew_optim::kick::{kick_dofs, kick_motion, kick_schedule};
+use sinew_optim::repair::{RepairSettings, repair};
+use sinew_optim::sample::{BodySetup, SampleWorkspace};
+
+#[test]
+fn the_kick_repairs_to_epsilon() {
+    let model = default_model();
+    let motion = kick_motion(&model).unwrap();
+    let n_s: usize = std::env::var("SINEW_KICK_SAMPLES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(20);
+    let body = BodySetup::new(model.clone(), MuscleEdits::for_model(&model)).unwrap();
+    let problem = FeasibilityProblem::new(body, kick_dofs(&model), &motion, kick_schedule(), n_s, (0.3, 3.0)).unwrap();
+    let settings = RepairSettings::default();
+    let t0 = std::time::Instant::now();
+    let result = repair(
+        &problem,
+        &motion,
+        &settings,
+        Arc::new(AtomicBool::new(false)),
+        move |p| {
+            eprintln!(
+                "iteration {:3}  max K {:12.4}  {:6.2} s",
+                p.iteration,
+                p.max_k,
+                t0.elapsed().as_secs_f64()
+            );
+        },
+    )
+    .unwrap();
+    eprintln!(
+        "kick: max K {:.1} → {:.4} in {} iterations ({:.1} s, {}), t_f {:.3} s",
+        result.initial_max_k,
+        result.final_max_k,
+        result.iterations,
+        result.wall_seconds,
+        result.termination,
+        result.motion.t_f
+    );
+    assert!(
+        result.initial_max_k > 100.0 * settings.epsilon,
+        "the sketch must be clearly infeasible"
+    );
+    assert!(result.feasible, "max K {} > ε {}", result.final_max_k, settings.epsilon);
+}
