@@ -154,6 +154,25 @@ impl TableCurve {
             (0.0, 0.0)
         }
     }
+
+    /// Value, first and second derivative (both 0 where the value is clamped or the argument
+    /// saturated).
+    #[inline]
+    pub fn evaluate2(&self, x: f64) -> (f64, f64, f64) {
+        let (xe, inside) = match self.range {
+            Some([lo, _]) if x < lo => (lo, false),
+            Some([_, hi]) if x > hi => (hi, false),
+            _ => (x, true),
+        };
+        let (v, d, d2) = self.function.evaluate(xe);
+        if v > 0.0 && inside {
+            (v, d, d2)
+        } else if v > 0.0 {
+            (v, 0.0, 0.0)
+        } else {
+            (0.0, 0.0, 0.0)
+        }
+    }
 }
 
 /// Tendon force–strain f^t_o(ε), ε = (l^t − l^t_s)/l^t_s (paper eq 3, Fig. 3).
@@ -213,6 +232,33 @@ impl TendonForceLength {
         }
     }
 
+    /// f^t_o, df/dε and d²f/dε² (the solver's Halley steps use the curvature).
+    #[inline]
+    pub fn evaluate2(&self, strain: f64) -> (f64, f64, f64) {
+        match self {
+            Self::Table(c) => c.evaluate2(strain),
+            Self::Thelen {
+                toe_strain,
+                linear_stiffness,
+                ..
+            } => {
+                if strain > *toe_strain {
+                    (
+                        THELEN_TOE_FORCE + linear_stiffness * (strain - toe_strain),
+                        *linear_stiffness,
+                        0.0,
+                    )
+                } else if strain > 0.0 {
+                    let k = THELEN_TOE_SHAPE / toe_strain;
+                    let e = THELEN_TOE_SCALE * (k * strain).exp();
+                    (e - THELEN_TOE_SCALE, k * e, k * k * e)
+                } else {
+                    (0.0, 0.0, 0.0)
+                }
+            }
+        }
+    }
+
     /// The exact inverse where the curve has one (Thelen: logarithm in the toe, linear above),
     /// `None` for a table or a negative or non-finite force.
     #[inline]
@@ -226,6 +272,30 @@ impl TendonForceLength {
                 toe_strain + (force - THELEN_TOE_FORCE) / linear_stiffness
             } else {
                 (force / THELEN_TOE_SCALE).ln_1p() * toe_strain / THELEN_TOE_SHAPE
+            }),
+            _ => None,
+        }
+    }
+
+    /// [`Self::closed_form_strain`] with the tendon's compliance there, dε/df = 1/f^t_o'(ε)
+    /// (Thelen: `1/(k (f + F_toe/(e^k − 1)))` in the toe with k = k_toe/ε_toe, `1/k_lin` above).
+    #[inline]
+    pub fn closed_form_strain_and_compliance(&self, force: f64) -> Option<(f64, f64)> {
+        match self {
+            Self::Thelen {
+                toe_strain,
+                linear_stiffness,
+                ..
+            } if force.is_finite() && force >= 0.0 => Some(if force > THELEN_TOE_FORCE {
+                (
+                    toe_strain + (force - THELEN_TOE_FORCE) / linear_stiffness,
+                    1.0 / linear_stiffness,
+                )
+            } else {
+                (
+                    (force / THELEN_TOE_SCALE).ln_1p() * toe_strain / THELEN_TOE_SHAPE,
+                    toe_strain / (THELEN_TOE_SHAPE * (force + THELEN_TOE_SCALE)),
+                )
             }),
             _ => None,
         }
@@ -296,6 +366,21 @@ impl ActiveForceLength {
             }
         }
     }
+
+    /// f^ce_o and its first and second derivatives in l̃.
+    #[inline]
+    pub fn evaluate2(&self, l: f64) -> (f64, f64, f64) {
+        match self {
+            Self::Table(c) => c.evaluate2(l),
+            Self::Thelen { shape } => {
+                let inv = 1.0 / shape;
+                let u = l - 1.0;
+                let v = (-u * u * inv).exp();
+                let s = -2.0 * u * inv;
+                (v, s * v, (s * s - 2.0 * inv) * v)
+            }
+        }
+    }
 }
 
 /// Passive force–length f^pe_o(l̃) (paper eq 4, Fig. 4).
@@ -339,6 +424,22 @@ impl PassiveForceLength {
                     ((e - 1.0) * scale, rate * e * scale)
                 } else {
                     (0.0, 0.0)
+                }
+            }
+        }
+    }
+
+    /// f^pe_o and its first and second derivatives in l̃.
+    #[inline]
+    pub fn evaluate2(&self, l: f64) -> (f64, f64, f64) {
+        match self {
+            Self::Table(c) => c.evaluate2(l),
+            Self::Thelen { rate, scale, .. } => {
+                if l > 1.0 {
+                    let e = (rate * (l - 1.0)).exp() * scale;
+                    (e - scale, rate * e, rate * rate * e)
+                } else {
+                    (0.0, 0.0, 0.0)
                 }
             }
         }
@@ -387,6 +488,35 @@ impl ForceVelocity {
                         (1.0 + c * max_lengthening_force * v) / den,
                         c * (max_lengthening_force - 1.0) / (den * den),
                     )
+                }
+            }
+        }
+    }
+
+    /// g^ce and its first and second derivatives in ṽ (one division per branch).
+    #[inline]
+    pub fn evaluate2(&self, v: f64) -> (f64, f64, f64) {
+        match self {
+            Self::Table(c) => c.evaluate2(v),
+            Self::Thelen {
+                shape,
+                max_lengthening_force,
+            } => {
+                let af = *shape;
+                if v <= -1.0 {
+                    (0.0, 0.0, 0.0)
+                } else if v <= 0.0 {
+                    // g = A_f (1 + v)/(A_f − v) = −A_f + A_f (1 + A_f)/(A_f − v).
+                    let inv = 1.0 / (af - v);
+                    let d = af * (af + 1.0) * inv * inv;
+                    (af * (1.0 + v) * inv, d, 2.0 * d * inv)
+                } else {
+                    // g = F_len − (F_len − 1)/(1 + c v).
+                    let flen = *max_lengthening_force;
+                    let c = (2.0 + 2.0 / af) / (flen - 1.0);
+                    let inv = 1.0 / (1.0 + c * v);
+                    let d = c * (flen - 1.0) * inv * inv;
+                    ((1.0 + c * flen * v) * inv, d, -2.0 * c * d * inv)
                 }
             }
         }

@@ -128,21 +128,21 @@ impl ForceLimits {
             } else {
                 (f64::NAN, f64::NAN)
             };
-            let fatigue = self.fatigue[m];
-            let lo = mt.equilibrium_from(lengths[m], 0.0, velocity, fatigue, g_lo);
-            let hi = mt.equilibrium_from(lengths[m], 1.0, velocity, fatigue, g_hi);
-            let (lo, hi) = match (lo, hi) {
-                (Ok(lo), Ok(hi)) => (lo, hi),
-                (Err(e), _) | (_, Err(e)) => {
+            // The same solutions as `Musculotendon::force_limits`, without building the
+            // `FiberState`s (their pennation angle costs an `asin` each).
+            let (lo, hi) = match mt.limit_solutions(lengths[m], velocity, self.fatigue[m], g_lo, g_hi) {
+                Ok(s) => s,
+                Err(e) => {
                     self.warm_start = false;
                     return Err(e);
                 }
             };
             let k = edits.factor(m);
-            self.min[m] = k * lo.tendon_force;
-            self.max[m] = k * hi.tendon_force;
-            self.fiber_length_at_min[m] = lo.fiber_length;
-            self.fiber_length_at_max[m] = hi.fiber_length;
+            let f0 = mt.max_isometric_force;
+            self.min[m] = k * (f0 * lo.normalized_tendon_force());
+            self.max[m] = k * (f0 * hi.normalized_tendon_force());
+            self.fiber_length_at_min[m] = lo.fiber_length();
+            self.fiber_length_at_max[m] = hi.fiber_length();
             self.status_min[m] = lo.status;
             self.status_max[m] = hi.status;
         }

@@ -16,18 +16,23 @@
 //! `h = l^m_o sin α_o`, searched on `[x_min, l^mt − l^t_s]`: at the upper end the tendon is at its
 //! slack length and carries nothing, so the residual is ≤ 0 there; at `x_min` (OpenSim's minimum
 //! fibre length, `max(0.01 l^m_o, h / sin α_max)` with `cos α_max = 0.1`) it is normally > 0.
-//! A sign change is a guaranteed bracket, refined by Newton's method safeguarded by bisection
-//! (Numerical Recipes' `rtsafe`), started from the tendon stretched to carry the upper end's
-//! fibre force (or from a caller's guess, [`Musculotendon::equilibrium_from`]); the residual at
-//! `x_min` is evaluated only when an iterate needs the lower end. Iteration stops at
-//! |residual| ≤ [`RESIDUAL_TOLERANCE`]·F0 or at f64 resolution of the bracket. When the residual is already negative at `x_min` — the
-//! musculotendon is too short for the fibre to balance the tendon above its minimum length,
-//! which includes every `l^mt ≤ l^t_s + x_min` — no equilibrium exists: the solution is the
-//! saturated state OpenSim also uses (fibre clamped at its minimum length, tendon force from the
-//! tendon's length, often 0) with status [`Status::FiberAtMinimumLength`], never hidden.
-//! A tendon at exactly its slack length with a fibre producing no force (a = 0 and the fibre
-//! shorter than its passive threshold) is the upper end of the bracket: the fibre is given all
-//! of `l^mt − l^t_s`, the tendon exactly its slack length.
+//! A sign change is a guaranteed bracket, refined by Halley's method (the curves' first and
+//! second derivatives are analytic; cubic convergence) safeguarded by Newton steps and bisection
+//! (Numerical Recipes' `rtsafe`). The cold start is one Newton step from the upper end on eq 6
+//! written through the tendon's inverse, `x − (l^mt − l^t_s) + l^t_s ε(F(x)) = 0` with F the
+//! fibre force along the tendon (exact in the tendon's exponential toe), or a caller's guess
+//! ([`Musculotendon::equilibrium_from`], used at a > 0); the residual at `x_min` is evaluated
+//! only when an iterate needs the lower end. Iteration stops at |residual| ≤
+//! [`RESIDUAL_TOLERANCE`]·F0 or at f64 resolution of the bracket. When the residual is already
+//! negative at `x_min` — the musculotendon is too short for the fibre to balance the tendon above
+//! its minimum length, which includes every `l^mt ≤ l^t_s + x_min` — no equilibrium exists: the
+//! solution is the saturated state OpenSim also uses (fibre clamped at its minimum length,
+//! tendon force from the tendon's length, often 0) with status [`Status::FiberAtMinimumLength`],
+//! never hidden. A tendon at exactly its slack length with a fibre producing no force (a = 0 and
+//! the fibre shorter than its passive threshold) is the upper end of the bracket: the fibre is
+//! given all of `l^mt − l^t_s`, the tendon exactly its slack length (found from the upper end's
+//! curves alone, without iterating). [`Musculotendon::force_limits`] solves a = 1 and a = 0 from
+//! one evaluation of the upper end's curves (the residual is affine in a).
 
 use sinew_core::model::Muscle;
 
@@ -178,19 +183,111 @@ pub struct Musculotendon {
     min_fiber_length: f64,
     /// Fibre projection at the minimum fibre length (m).
     min_projection: f64,
+    /// h², 1/l^m_o, 1/l^t_s and 1/v^o: the solver's inner loop multiplies instead of dividing.
+    thickness_sq: f64,
+    inv_optimal_fiber_length: f64,
+    inv_tendon_slack_length: f64,
+    inv_max_fiber_velocity: f64,
 }
 
-/// Normalized residual pieces at one fibre projection.
+/// The normalized curve values of eq 6 at one fibre projection x, and the residual split as
+/// `r(a) = r_p + a r_a` with both parts as `[r, dr/dx, d²r/dx²]` (the solver takes Halley
+/// steps, so it needs the curvature too; the split lets the a = 0 and a = 1 solves share one
+/// evaluation).
 #[derive(Clone, Copy, Debug)]
-struct Eval {
-    r: f64,
-    dr: f64,
+struct Point {
+    /// Fibre projection x = l^m cos α (m).
+    x: f64,
+    /// l^m (m).
     l: f64,
+    /// cos α = x/l^m.
     cos: f64,
+    /// v^m (m/s).
     v: f64,
-    fl_fv: f64,
-    fpe: f64,
+    /// f^t_o(ε(x)) and its derivative in x.
     ft: f64,
+    dft: f64,
+    /// f^pe_o(l^m/l^m_o).
+    fpe: f64,
+    /// f^ce_o g^ce (0 when the active part was not computed).
+    fl_fv: f64,
+    /// `f^t_o − f^pe_o cos α` and its derivatives.
+    r_passive: [f64; 3],
+    /// `−f^ce_o g^ce cos α` and its derivatives (zero when not computed).
+    r_active: [f64; 3],
+    /// Whether the active part was computed (it is needed only when a > 0).
+    active: bool,
+}
+
+impl Point {
+    /// Eq 6's residual `f^t_o − (a f^ce_o g^ce + f^pe_o) cos α` and its first and second
+    /// derivatives in x, at activation (times fatigue) `a`.
+    #[inline]
+    fn residual(&self, a: f64) -> [f64; 3] {
+        let (p, q) = (&self.r_passive, &self.r_active);
+        [p[0] + a * q[0], p[1] + a * q[1], p[2] + a * q[2]]
+    }
+}
+
+/// [`Velocity`] prepared for one solve: 1/Δt for eq 5, and the force–velocity factor evaluated
+/// once where the speed does not depend on the fibre length.
+#[derive(Clone, Copy, Debug)]
+enum Speed {
+    /// A speed independent of l^m (static or given): v^m (m/s) and g^ce(ṽ).
+    Fixed { v: f64, g: f64 },
+    /// Eq 5: v^m = (l^m − l_prev) / Δt.
+    FiniteDifference { previous: f64, inv_dt: f64 },
+    /// v^m = v^mt cos α.
+    Musculotendon(f64),
+}
+
+/// A solution of eq 6 (or the saturated state) before it is turned into a [`FiberState`]
+/// (which needs α itself, an `asin` the force limits do without).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Solution {
+    x: f64,
+    l: f64,
+    v: f64,
+    ft: f64,
+    fpe: f64,
+    fl_fv: f64,
+    a: f64,
+    r: f64,
+    /// Whether this is an equilibrium or the saturated state.
+    pub(crate) status: Status,
+    iterations: u32,
+}
+
+impl Solution {
+    fn new(p: &Point, a: f64, r: f64, status: Status, iterations: u32) -> Self {
+        Self {
+            x: p.x,
+            l: p.l,
+            v: p.v,
+            ft: p.ft,
+            fpe: p.fpe,
+            fl_fv: p.fl_fv,
+            a,
+            r,
+            status,
+            iterations,
+        }
+    }
+
+    /// At `p`, computing the residual.
+    fn at(p: &Point, a: f64, status: Status, iterations: u32) -> Self {
+        Self::new(p, a, p.residual(a)[0], status, iterations)
+    }
+
+    /// l^m (m).
+    pub(crate) fn fiber_length(&self) -> f64 {
+        self.l
+    }
+
+    /// f^t normalized by F0.
+    pub(crate) fn normalized_tendon_force(&self) -> f64 {
+        self.ft
+    }
 }
 
 impl Musculotendon {
@@ -243,6 +340,10 @@ impl Musculotendon {
             thickness,
             min_fiber_length,
             min_projection,
+            thickness_sq: thickness * thickness,
+            inv_optimal_fiber_length: 1.0 / optimal_fiber_length,
+            inv_tendon_slack_length: 1.0 / tendon_slack_length,
+            inv_max_fiber_velocity: 1.0 / (max_contraction_velocity * optimal_fiber_length),
         })
     }
 
@@ -327,66 +428,120 @@ impl Musculotendon {
         }
     }
 
-    /// Normalized residual of eq 6 and its derivative in the fibre projection x.
-    #[inline]
-    fn eval(&self, l_mt: f64, a: f64, velocity: Velocity, x: f64) -> Eval {
-        let h = self.thickness;
-        let lo = self.optimal_fiber_length;
-        let lts = self.tendon_slack_length;
-        let l = (x * x + h * h).sqrt();
-        let (cos, dcos) = if l > 0.0 {
-            (x / l, h * h / (l * l * l))
-        } else {
-            (1.0, 0.0)
+    /// The per-solve form of `velocity` (its `g^ce` evaluated once when it is constant).
+    fn speed(&self, velocity: Velocity) -> Speed {
+        let fixed = |v: f64| Speed::Fixed {
+            v,
+            g: self.curves.velocity.evaluate2(v * self.inv_max_fiber_velocity).0,
         };
-        let vo = self.max_fiber_velocity();
-        let (v, dv) = match velocity {
-            Velocity::Static => (0.0, 0.0),
+        match velocity {
+            Velocity::Static => fixed(0.0),
+            Velocity::Fiber(v) => fixed(v),
             Velocity::FiniteDifference {
                 previous_fiber_length,
                 dt,
-            } => ((l - previous_fiber_length) / dt, cos / dt),
-            Velocity::Fiber(v) => (v, 0.0),
-            Velocity::Musculotendon(vmt) => (vmt * cos, vmt * dcos),
-        };
-        let (ft, dft) = self.curves.tendon.evaluate((l_mt - x - lts) / lts);
-        let (fpe, dfpe) = self.curves.passive.evaluate(l / lo);
-        // The active force only matters (and is only computed) when a > 0.
-        let (fl_fv, dfl_fv) = if a > 0.0 {
-            let (fl, dfl) = self.curves.active.evaluate(l / lo);
-            let (fv, dfv) = self.curves.velocity.evaluate(v / vo);
-            (fl * fv, dfl * cos / lo * fv + fl * dfv * dv / vo)
-        } else {
-            (0.0, 0.0)
-        };
-        let fm = a * fl_fv + fpe;
-        let dfm = a * dfl_fv + dfpe * cos / lo;
-        Eval {
-            r: ft - fm * cos,
-            dr: -dft / lts - dfm * cos - fm * dcos,
-            l,
-            cos,
-            v,
-            fl_fv,
-            fpe,
-            ft,
+            } => Speed::FiniteDifference {
+                previous: previous_fiber_length,
+                inv_dt: 1.0 / dt,
+            },
+            Velocity::Musculotendon(vmt) => Speed::Musculotendon(vmt),
         }
     }
 
-    fn state(&self, e: &Eval, a: f64, l_mt: f64, status: Status, iterations: u32) -> FiberState {
+    /// The curves of eq 6 and their first two derivatives in the fibre projection x; the
+    /// active part only when `active`. One square root, one division (1/l^m) and one `exp`
+    /// per Thelen curve in use (a second division for eq 5's shortening or lengthening branch).
+    #[inline(always)]
+    fn point(&self, l_mt: f64, speed: Speed, x: f64, active: bool) -> Point {
+        let h2 = self.thickness_sq;
+        let inv_lo = self.inv_optimal_fiber_length;
+        let inv_lts = self.inv_tendon_slack_length;
+        let l = (x * x + h2).sqrt();
+        // cos α = x/l, d(cos α)/dx = h²/l³, d²(cos α)/dx² = −3 h² x/l⁵ (dl/dx = cos α).
+        let cos = if l > 0.0 {
+            let il = 1.0 / l;
+            let c = x * il;
+            let c1 = h2 * il * il * il;
+            [c, c1, -3.0 * c1 * c * il]
+        } else {
+            [1.0, 0.0, 0.0]
+        };
+        let (t, t1, t2) = self
+            .curves
+            .tendon
+            .evaluate2((l_mt - x - self.tendon_slack_length) * inv_lts);
+        // l̃ = l/l^m_o: dl̃/dx = cos α/l^m_o, d²l̃/dx² = (d cos α/dx)/l^m_o.
+        let (n, n1, n2) = (l * inv_lo, cos[0] * inv_lo, cos[1] * inv_lo);
+        let (p, p1, p2) = self.curves.passive.evaluate2(n);
+        let v = match speed {
+            Speed::Fixed { v, .. } => v,
+            Speed::FiniteDifference { previous, inv_dt } => (l - previous) * inv_dt,
+            Speed::Musculotendon(vmt) => vmt * cos[0],
+        };
+        let fl_fv = if active {
+            let (f, f1, f2) = self.curves.active.evaluate2(n);
+            match speed {
+                Speed::Fixed { g, .. } => [f * g, f1 * n1 * g, (f2 * n1 * n1 + f1 * n2) * g],
+                _ => {
+                    // ṽ = v/v^o and its x-derivatives: eq 5 has dv/dx = cos α/Δt; v^mt cos α
+                    // has dv/dx = v^mt d(cos α)/dx.
+                    let ivo = self.inv_max_fiber_velocity;
+                    let (w1, w2) = match speed {
+                        Speed::FiniteDifference { inv_dt, .. } => (cos[0] * inv_dt * ivo, cos[1] * inv_dt * ivo),
+                        Speed::Musculotendon(vmt) => (vmt * cos[1] * ivo, vmt * cos[2] * ivo),
+                        Speed::Fixed { .. } => (0.0, 0.0),
+                    };
+                    let (g, g1, g2) = self.curves.velocity.evaluate2(v * ivo);
+                    [
+                        f * g,
+                        f1 * n1 * g + f * g1 * w1,
+                        (f2 * n1 * n1 + f1 * n2) * g + 2.0 * f1 * n1 * g1 * w1 + f * (g2 * w1 * w1 + g1 * w2),
+                    ]
+                }
+            }
+        } else {
+            [0.0; 3]
+        };
+        let ft = [t, -t1 * inv_lts, t2 * inv_lts * inv_lts];
+        let fpe = [p, p1 * n1, p2 * n1 * n1 + p1 * n2];
+        // (f c)' = f' c + f c', (f c)'' = f'' c + 2 f' c' + f c''.
+        let times_cos = |f: [f64; 3]| {
+            [
+                f[0] * cos[0],
+                f[1] * cos[0] + f[0] * cos[1],
+                f[2] * cos[0] + 2.0 * f[1] * cos[1] + f[0] * cos[2],
+            ]
+        };
+        let pc = times_cos(fpe);
+        let ac = times_cos(fl_fv);
+        Point {
+            x,
+            l,
+            cos: cos[0],
+            v,
+            ft: t,
+            dft: ft[1],
+            fpe: p,
+            fl_fv: fl_fv[0],
+            r_passive: [ft[0] - pc[0], ft[1] - pc[1], ft[2] - pc[2]],
+            r_active: [-ac[0], -ac[1], -ac[2]],
+            active,
+        }
+    }
+
+    fn state(&self, s: &Solution, l_mt: f64) -> FiberState {
         let f0 = self.max_isometric_force;
-        let x = e.l * e.cos;
         FiberState {
-            fiber_length: e.l,
-            pennation_angle: self.pennation_angle(e.l),
-            tendon_length: l_mt - x,
-            fiber_velocity: e.v,
-            active_fiber_force: f0 * a * e.fl_fv,
-            passive_fiber_force: f0 * e.fpe,
-            tendon_force: f0 * e.ft,
-            residual: f0 * e.r,
-            status,
-            iterations,
+            fiber_length: s.l,
+            pennation_angle: self.pennation_angle(s.l),
+            tendon_length: l_mt - s.x,
+            fiber_velocity: s.v,
+            active_fiber_force: f0 * s.a * s.fl_fv,
+            passive_fiber_force: f0 * s.fpe,
+            tendon_force: f0 * s.ft,
+            residual: f0 * s.r,
+            status: s.status,
+            iterations: s.iterations,
         }
     }
 
@@ -403,10 +558,11 @@ impl Musculotendon {
         self.equilibrium_from(l_mt, activation, velocity, fatigue, f64::NAN)
     }
 
-    /// [`Self::equilibrium`] starting Newton's method from the fibre length `guess` (e.g. the
+    /// [`Self::equilibrium`] starting the iteration from the fibre length `guess` (e.g. the
     /// solution at the previous sample or iterate). The result is the same equilibrium to the
-    /// tolerance; a guess outside the bracket (or NaN) is ignored. With a guess inside, the
-    /// upper end's residual is not evaluated: it is ≤ 0 by construction (curves ≥ 0).
+    /// tolerance; a guess outside the bracket (or NaN) is ignored, and so is any guess at
+    /// a × f^N = 0, whose cold start is cheaper and as close. With a guess inside, the upper
+    /// end's residual is not evaluated: it is ≤ 0 by construction (curves ≥ 0).
     pub fn equilibrium_from(
         &self,
         l_mt: f64,
@@ -416,23 +572,53 @@ impl Musculotendon {
         guess: f64,
     ) -> Result<FiberState, HillError> {
         self.check_inputs(l_mt, activation, velocity, fatigue)?;
-        let a = activation * fatigue;
+        let s = self.solve(l_mt, activation * fatigue, self.speed(velocity), guess, &mut None)?;
+        Ok(self.state(&s, l_mt))
+    }
+
+    /// Eq 6 at `a` = activation × fatigue (inputs already checked), from the fibre length
+    /// `guess` when it lies in the bracket. `upper` caches the curves at the upper end of the
+    /// bracket (tendon at its slack length) between the a = 0 and a = 1 solves of one sample.
+    fn solve(
+        &self,
+        l_mt: f64,
+        a: f64,
+        speed: Speed,
+        guess: f64,
+        upper: &mut Option<Point>,
+    ) -> Result<Solution, HillError> {
+        let active = a > 0.0;
         let mut lo = self.min_projection;
         let mut hi = l_mt - self.tendon_slack_length;
         if hi <= lo {
-            let e_lo = self.eval(l_mt, a, velocity, lo);
-            return Ok(self.state(&e_lo, a, l_mt, Status::FiberAtMinimumLength, 0));
+            let p = self.point(l_mt, speed, lo, active);
+            return Ok(Solution::at(&p, a, Status::FiberAtMinimumLength, 0));
         }
-        let h = self.thickness;
-        let x_guess = (guess * guess - h * h).sqrt();
+        // A guess is used only when a > 0: at a = 0 the upper end is cheap (no active force),
+        // often the root itself (a fibre below its passive threshold with a slack tendon, where
+        // the residual vanishes only at the end of the bracket and iterates from inside crawl
+        // towards it), and otherwise gives a first iterate as good as a neighbour's solution.
+        let x_guess = if active {
+            (guess * guess - self.thickness_sq).sqrt()
+        } else {
+            f64::NAN
+        };
         let mut x = if x_guess > lo && x_guess < hi {
             x_guess
         } else {
-            self.first_guess(l_mt, a, velocity, lo, hi)?
+            let up = match *upper {
+                Some(p) if p.active || !active => p,
+                _ => {
+                    let p = self.point(l_mt, speed, hi, active);
+                    *upper = Some(p);
+                    p
+                }
+            };
+            match self.first_guess(&up, a, lo, hi)? {
+                Some(x) => x,
+                None => return Ok(Solution::at(&up, a, Status::Equilibrium, 0)),
+            }
         };
-        if x == hi {
-            return Ok(self.state(&self.eval(l_mt, a, velocity, hi), a, l_mt, Status::Equilibrium, 0));
-        }
         // r(hi) ≤ 0 is known; r(lo) > 0 is checked only when an iterate needs it (a negative
         // r(lo) means no equilibrium above the minimum fibre length).
         let mut lo_known = false;
@@ -440,35 +626,43 @@ impl Musculotendon {
         for it in 1..=MAX_ITERATIONS {
             if !(x > lo && x < hi) {
                 if !lo_known {
-                    let e_lo = self.eval(l_mt, a, velocity, lo);
-                    if e_lo.r < 0.0 || !e_lo.r.is_finite() {
-                        return Ok(self.state(&e_lo, a, l_mt, Status::FiberAtMinimumLength, it));
+                    let p_lo = self.point(l_mt, speed, lo, active);
+                    let r_lo = p_lo.residual(a)[0];
+                    if r_lo < 0.0 || !r_lo.is_finite() {
+                        return Ok(Solution::new(&p_lo, a, r_lo, Status::FiberAtMinimumLength, it));
                     }
-                    if e_lo.r <= RESIDUAL_TOLERANCE {
-                        return Ok(self.state(&e_lo, a, l_mt, Status::Equilibrium, it));
+                    if r_lo <= RESIDUAL_TOLERANCE {
+                        return Ok(Solution::new(&p_lo, a, r_lo, Status::Equilibrium, it));
                     }
                     lo_known = true;
                 }
                 dx = 0.5 * (hi - lo);
                 x = lo + dx;
             }
-            let e = self.eval(l_mt, a, velocity, x);
-            if e.r.abs() <= RESIDUAL_TOLERANCE || (lo_known && hi - lo <= 4.0 * f64::EPSILON * hi) {
+            let p = self.point(l_mt, speed, x, active);
+            let [r, dr, d2r] = p.residual(a);
+            if r.abs() <= RESIDUAL_TOLERANCE || (lo_known && hi - lo <= 4.0 * f64::EPSILON * hi) {
                 // Converged, or the bracket is at f64 resolution around the root.
-                return Ok(self.state(&e, a, l_mt, Status::Equilibrium, it));
+                return Ok(Solution::new(&p, a, r, Status::Equilibrium, it));
             }
-            if e.r > 0.0 {
+            if r > 0.0 {
                 lo = x;
                 lo_known = true;
             } else {
                 hi = x;
             }
-            // Newton, safeguarded: bisect (at the top of the loop) when the step leaves the
-            // bracket or does not halve the step before last (Numerical Recipes' rtsafe).
-            let dx_old = std::mem::replace(&mut dx, if e.dr < 0.0 { -e.r / e.dr } else { f64::NAN });
+            // Halley's step −2 r r'/(2 r'² − r r'') (cubic convergence; Newton's −r/r' where the
+            // correction is large), safeguarded: bisect (at the top of the loop) when the step
+            // leaves the bracket or does not halve the step before last (Numerical Recipes'
+            // rtsafe).
+            let dx_old = std::mem::replace(&mut dx, step(r, dr, d2r));
+            if !(x + dx > lo && x + dx < hi) && dr < 0.0 {
+                // Halley's step left the bracket: Newton's is shorter (or bisect).
+                dx = -r / dr;
+            }
             let x_new = x + dx;
             if x_new == x {
-                return Ok(self.state(&e, a, l_mt, Status::Equilibrium, it));
+                return Ok(Solution::new(&p, a, r, Status::Equilibrium, it));
             }
             x = if dx.is_finite() && (!lo_known || 2.0 * dx.abs() <= dx_old.abs()) {
                 x_new
@@ -478,32 +672,64 @@ impl Musculotendon {
         }
         Err(HillError::NotConverged {
             muscle: self.name.clone(),
-            residual: self.eval(l_mt, a, velocity, x).r,
+            residual: self.point(l_mt, speed, x, active).residual(a)[0],
         })
     }
 
-    /// The cold-start first iterate: `hi` itself when the upper end (tendon at its slack length)
-    /// is already a root; else the tendon stretched to carry the fibre force of the upper end
-    /// (exact when the fibre force does not change over the tendon's stretch), or a Newton step
-    /// from the upper end for a table tendon.
-    fn first_guess(&self, l_mt: f64, a: f64, velocity: Velocity, lo: f64, hi: f64) -> Result<f64, HillError> {
+    /// The cold-start first iterate from the curves `up` at the upper end `hi` (tendon at its
+    /// slack length): `None` when the upper end is already a root. Else, for a tendon with a
+    /// closed-form inverse ε(f), one Newton step from `hi` on eq 6 written as
+    /// `G(x) = x − hi + l^t_s ε(F(x)) = 0`, F the fibre force along the tendon: the tendon
+    /// stretched to carry the upper end's fibre force F(hi) as it changes along the stretch
+    /// (to first order), `hi − G/G'` with `G' = 1 + l^t_s ε'(F) F'(hi)`. In this form the
+    /// tendon's toe is exact, so the step is off only by the fibre curves' curvature over the
+    /// tendon's stretch. When `G'` is small (a fibre force falling steeply with length) the
+    /// zeroth-order guess `hi − G` (the tendon carrying F(hi)) is used. A table tendon takes a
+    /// Newton step on the residual.
+    fn first_guess(&self, up: &Point, a: f64, lo: f64, hi: f64) -> Result<Option<f64>, HillError> {
         // Upper end: tendon at its slack length, r = −(fibre force)·cos α ≤ 0.
-        let e_hi = self.eval(l_mt, a, velocity, hi);
-        if e_hi.r.abs() <= RESIDUAL_TOLERANCE {
-            return Ok(hi);
+        let [r, dr, _] = up.residual(a);
+        if r.abs() <= RESIDUAL_TOLERANCE {
+            return Ok(None);
         }
-        if e_hi.r > 0.0 || !e_hi.r.is_finite() {
+        if r > 0.0 || !r.is_finite() {
             // Cannot happen with curves clamped at ≥ 0; reported rather than assumed.
             return Err(HillError::NotConverged {
                 muscle: self.name.clone(),
-                residual: e_hi.r,
+                residual: r,
             });
         }
-        Ok(match self.curves.tendon.closed_form_strain(-e_hi.r) {
-            Some(strain) => hi - self.tendon_slack_length * strain,
-            None if e_hi.dr < 0.0 => hi - e_hi.r / e_hi.dr,
+        let lts = self.tendon_slack_length;
+        Ok(Some(match self.curves.tendon.closed_form_strain_and_compliance(-r) {
+            Some((strain, compliance)) => {
+                // F = f^t_o − r, so F' = d f^t_o/dx − r'.
+                let g1 = 1.0 + lts * compliance * (up.dft - dr);
+                let x = hi - lts * strain / g1;
+                if g1 >= 0.5 && x > lo { x } else { hi - lts * strain }
+            }
+            None if dr < 0.0 => hi - r / dr,
             None => 0.5 * (lo + hi),
-        })
+        }))
+    }
+
+    /// Eq 7 at one sample (inputs already checked but for the velocity's): the a = 0 (f^min)
+    /// and a = f^N (f^max) solutions, from the fibre lengths `guess_min` and `guess_max` when
+    /// they lie in the bracket, sharing the curves at the bracket's upper end.
+    pub(crate) fn limit_solutions(
+        &self,
+        l_mt: f64,
+        velocity: Velocity,
+        fatigue: f64,
+        guess_min: f64,
+        guess_max: f64,
+    ) -> Result<(Solution, Solution), HillError> {
+        self.check_inputs(l_mt, 1.0, velocity, fatigue)?;
+        let speed = self.speed(velocity);
+        let mut upper = None;
+        // a = 1 first: its upper-end curves include the active part, which a = 0 ignores.
+        let max = self.solve(l_mt, fatigue, speed, guess_max, &mut upper)?;
+        let min = self.solve(l_mt, 0.0, speed, guess_min, &mut upper)?;
+        Ok((min, max))
     }
 
     /// Eq 7: the states at a = 0 (f^min) and a = 1 (f^max), with the same velocity treatment
@@ -514,10 +740,8 @@ impl Musculotendon {
         velocity: Velocity,
         fatigue: f64,
     ) -> Result<(FiberState, FiberState), HillError> {
-        Ok((
-            self.equilibrium(l_mt, 0.0, velocity, fatigue)?,
-            self.equilibrium(l_mt, 1.0, velocity, fatigue)?,
-        ))
+        let (min, max) = self.limit_solutions(l_mt, velocity, fatigue, f64::NAN, f64::NAN)?;
+        Ok((self.state(&min, l_mt), self.state(&max, l_mt)))
     }
 
     /// The fibre length at which the tendon carries `tendon_force` (N) at musculotendon length
@@ -552,14 +776,32 @@ impl Musculotendon {
     ) -> Result<f64, HillError> {
         self.check_inputs(l_mt, 0.0, velocity, fatigue)?;
         let l = self.fiber_length_for_force(l_mt, tendon_force)?;
-        let x = (l * l - self.thickness * self.thickness).max(0.0).sqrt();
-        let e = self.eval(l_mt, 1.0, velocity, x);
-        let denom = e.fl_fv * fatigue;
-        if denom.is_nan() || denom <= 0.0 || e.cos <= 0.0 {
+        let x = (l * l - self.thickness_sq).max(0.0).sqrt();
+        let p = self.point(l_mt, self.speed(velocity), x, true);
+        let denom = p.fl_fv * fatigue;
+        if denom.is_nan() || denom <= 0.0 || p.cos <= 0.0 {
             return Err(HillError::NoActiveForce {
                 muscle: self.name.clone(),
             });
         }
-        Ok((tendon_force / (self.max_isometric_force * e.cos) - e.fpe) / denom)
+        Ok((tendon_force / (self.max_isometric_force * p.cos) - p.fpe) / denom)
+    }
+}
+
+/// The safeguarded solver's step from residual `r` with slope `dr` < 0 and curvature `d2r`:
+/// Halley's `−2 r r'/(2 r'² − r r'')` where its correction to Newton's step is at most a factor
+/// of 2 (|r r''| ≤ r'²), Newton's `−r/r'` otherwise; NaN (bisect) when the slope is not negative.
+#[inline]
+fn step(r: f64, dr: f64, d2r: f64) -> f64 {
+    if dr < 0.0 {
+        let rd2 = r * d2r;
+        let dr2 = dr * dr;
+        if rd2.abs() <= dr2 {
+            -2.0 * r * dr / (2.0 * dr2 - rd2)
+        } else {
+            -r / dr
+        }
+    } else {
+        f64::NAN
     }
 }

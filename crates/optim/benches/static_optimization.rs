@@ -27,6 +27,15 @@ fn bench_so(c: &mut Criterion) {
             muscles_of_dof[c].push(m);
         }
     }
+    // SO_BENCH_ONLY=<substring>: keep only the coordinates whose name contains it (to time one
+    // block alone).
+    if let Ok(only) = std::env::var("SO_BENCH_ONLY") {
+        for (c, ms) in muscles_of_dof.iter_mut().enumerate() {
+            if !model.coordinates[c].name.contains(only.as_str()) {
+                ms.clear();
+            }
+        }
+    }
     let pattern = CrossingPattern {
         n_muscles: model.muscles.len(),
         muscles_of_dof: muscles_of_dof.clone(),
@@ -73,6 +82,7 @@ fn bench_so(c: &mut Criterion) {
     for (tau, arms) in &inputs {
         let s = so.solve(tau, arms).expect("solves");
         assert!(s.is_solved(), "{:?}", s.status);
+        eprintln!("Clarabel iterations per block: {:?}", so.iterations());
     }
     let name = format!(
         "static optimization per frame ({} muscles, {n_dofs} DOFs, blocks muscles×DOFs {})",

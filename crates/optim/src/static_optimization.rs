@@ -116,6 +116,8 @@ impl SoFrame {
 }
 
 fn settings() -> DefaultSettings<f64> {
+    // Iterative refinement (on by default) is needed: without it the trunk block stalls
+    // (InsufficientProgress) on real walking frames.
     DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
@@ -241,6 +243,8 @@ pub struct StaticOptimization {
     f0: Vec<f64>,
     blocks: Vec<Block>,
     uncrossed: Vec<usize>,
+    /// Muscles that cross no DOF.
+    idle: Vec<usize>,
     frame: SoFrame,
 }
 
@@ -302,10 +306,8 @@ impl StaticOptimization {
                 crosses[m] = true;
             }
         }
-        for m in 0..n {
-            if !crosses[m] {
-                continue;
-            }
+        let idle: Vec<usize> = (0..n).filter(|&m| !crosses[m]).collect();
+        for m in (0..n).filter(|&m| crosses[m]) {
             let r = find(&mut parent, m);
             let k = match roots.iter().position(|&x| x == r) {
                 Some(k) => k,
@@ -348,6 +350,7 @@ impl StaticOptimization {
             options,
             blocks,
             uncrossed,
+            idle,
             frame,
         })
     }
@@ -367,6 +370,14 @@ impl StaticOptimization {
         self.blocks.iter().map(|b| (b.muscles.as_slice(), b.dofs.as_slice()))
     }
 
+    /// Clarabel's iteration count per block at the last solve (0 before the first).
+    pub fn iterations(&self) -> Vec<u32> {
+        self.blocks
+            .iter()
+            .map(|b| b.solver.as_ref().map_or(0, |s| s.info.iterations))
+            .collect()
+    }
+
     /// DOFs that no muscle crosses.
     pub fn uncrossed_dofs(&self) -> &[usize] {
         &self.uncrossed
@@ -374,17 +385,9 @@ impl StaticOptimization {
 
     /// Muscles that cross no DOF keep activation `activation_min` (they are in no block).
     fn set_idle_muscles(&mut self) {
-        let mut in_block = vec![false; self.pattern.n_muscles];
-        for b in &self.blocks {
-            for &m in &b.muscles {
-                in_block[m] = true;
-            }
-        }
-        for m in 0..self.pattern.n_muscles {
-            if !in_block[m] {
-                self.frame.activations[m] = self.options.activation_min;
-                self.frame.forces[m] = self.options.activation_min * self.f0[m];
-            }
+        for &m in &self.idle {
+            self.frame.activations[m] = self.options.activation_min;
+            self.frame.forces[m] = self.options.activation_min * self.f0[m];
         }
     }
 

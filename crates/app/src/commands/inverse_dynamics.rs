@@ -39,6 +39,17 @@ const UNIT_MISMATCH_FACTOR: f64 = 20.0;
 /// Arguments of `sinew id`.
 #[derive(Args, Debug)]
 pub struct IdArgs {
+    #[command(flatten)]
+    pub input: IdInput,
+    /// Where to write the generalized forces (.sto).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// What inverse dynamics reads: the model, the motion and how to differentiate it, the loads
+/// (shared with `sinew so`).
+#[derive(Args, Debug)]
+pub struct IdInput {
     /// Model file (.osim or Sinew .json); the default 17-segment model if omitted.
     #[arg(long)]
     pub model: Option<PathBuf>,
@@ -63,12 +74,9 @@ pub struct IdArgs {
     /// How to read angles in the motion, speeds and accelerations.
     #[arg(long, value_enum, default_value = "header")]
     pub angles: Angles,
-    /// Where to write the generalized forces (.sto).
-    #[arg(long)]
-    pub out: PathBuf,
 }
 
-fn angle_units(angles: Angles) -> AngleUnits {
+pub(crate) fn angle_units(angles: Angles) -> AngleUnits {
     match angles {
         Angles::Header => AngleUnits::FromHeader,
         Angles::Degrees => AngleUnits::Degrees,
@@ -76,7 +84,7 @@ fn angle_units(angles: Angles) -> AngleUnits {
     }
 }
 
-fn read_table(path: &Path) -> Result<Storage, String> {
+pub(crate) fn read_table(path: &Path) -> Result<Storage, String> {
     let (table, warnings) = Storage::read_with_warnings(path).map_err(|e| e.to_string())?;
     for w in warnings {
         eprintln!("warning: {w}");
@@ -307,17 +315,17 @@ fn differentiate_motion(
     Ok((q, u, udot))
 }
 
-/// Runs `sinew id`.
-pub fn run(args: IdArgs) -> Result<(), String> {
-    let model = load_model(args.model.as_deref())?;
-    let model_name = args
-        .model
-        .as_deref()
-        .map_or_else(|| "the default model".to_string(), |p| p.display().to_string());
-    let tree = MultibodyModel::from_model(&model).map_err(|e| format!("{model_name}: {e}"))?;
-    let units = angle_units(args.angles);
-    let table = read_table(&args.motion)?;
-    let motion = coordinates_from_storage(&model, &table, units).map_err(|e| e.to_string())?;
+/// A motion read for a model: the table, its coordinates, and the name of its source.
+pub(crate) struct LoadedMotion {
+    pub table: Storage,
+    pub motion: CoordinateTrajectory,
+    pub source: String,
+}
+
+/// Reads the motion's coordinates for `model`, with notes on unmatched and missing columns.
+pub(crate) fn load_motion(model: &Model, path: &Path, units: AngleUnits) -> Result<LoadedMotion, String> {
+    let table = read_table(path)?;
+    let motion = coordinates_from_storage(model, &table, units).map_err(|e| e.to_string())?;
     let motion_source = table.source().to_string();
     if motion.time.is_empty() {
         return Err(format!("{motion_source}: the motion has no frames"));
@@ -340,10 +348,41 @@ pub fn run(args: IdArgs) -> Result<(), String> {
             names.join(", ")
         );
     }
+    Ok(LoadedMotion {
+        table,
+        motion,
+        source: motion_source,
+    })
+}
 
-    let loads = match &args.external_loads {
+/// The result of inverse dynamics along a motion: per frame its time, the coordinates used
+/// (filtered unless speeds and accelerations were given) and the generalized forces.
+pub(crate) struct IdFrames {
+    pub time: Vec<f64>,
+    pub q: Vec<Vec<f64>>,
+    pub tau: Vec<Vec<f64>>,
+    /// The motion file, for messages.
+    pub source: String,
+}
+
+/// The motion → (q, u, u̇, loads) → generalized forces pipeline of `sinew id`, with a progress
+/// bar labelled `label`.
+pub(crate) fn generalized_forces(
+    input: &IdInput,
+    model: &Model,
+    tree: &MultibodyModel,
+    label: &str,
+) -> Result<IdFrames, String> {
+    let units = angle_units(input.angles);
+    let LoadedMotion {
+        table,
+        motion,
+        source: motion_source,
+    } = load_motion(model, &input.motion, units)?;
+
+    let loads = match &input.external_loads {
         Some(path) => {
-            let loads = ExternalLoads::load(path, &model).map_err(|e| e.to_string())?;
+            let loads = ExternalLoads::load(path, model).map_err(|e| e.to_string())?;
             let (first, last) = loads.time_range();
             let outside = motion.time.iter().filter(|&&t| t < first || t > last).count();
             if outside > 0 {
@@ -358,14 +397,14 @@ pub fn run(args: IdArgs) -> Result<(), String> {
         None => None,
     };
 
-    let (q, u, udot) = match (&args.speeds, &args.accelerations) {
+    let (q, u, udot) = match (&input.speeds, &input.accelerations) {
         (Some(speeds), Some(accelerations)) => {
-            if args.lowpass.is_some_and(|f| f > 0.0) {
+            if input.lowpass.is_some_and(|f| f > 0.0) {
                 eprintln!("note: --lowpass is not used: the speeds and accelerations are given");
             }
-            let u = read_derivatives(&model, speeds, Derivative::Speed, units, &motion, &motion_source)?;
+            let u = read_derivatives(model, speeds, Derivative::Speed, units, &motion, &motion_source)?;
             let udot = read_derivatives(
-                &model,
+                model,
                 accelerations,
                 Derivative::Acceleration,
                 units,
@@ -385,7 +424,7 @@ pub fn run(args: IdArgs) -> Result<(), String> {
             );
         }
         (None, None) => {
-            let cutoff = args.lowpass.unwrap_or(DEFAULT_LOWPASS_HZ);
+            let cutoff = input.lowpass.unwrap_or(DEFAULT_LOWPASS_HZ);
             if cutoff.is_nan() {
                 return Err("--lowpass: NaN is not a frequency".to_string());
             }
@@ -393,36 +432,22 @@ pub fn run(args: IdArgs) -> Result<(), String> {
             if cutoff.is_some() && motion.time.len() < 2 {
                 eprintln!("note: a single frame cannot be filtered; speeds and accelerations are zero");
             }
-            differentiate_motion(&model, &motion, &table, cutoff)?
+            differentiate_motion(model, &motion, &table, cutoff)?
         }
     };
 
-    let labels: Vec<String> = model
-        .coordinates
-        .iter()
-        .map(|c| match c.motion_type {
-            MotionType::Translational => format!("{}_force", c.name),
-            MotionType::Rotational | MotionType::Coupled => format!("{}_moment", c.name),
-        })
-        .collect();
-    let mut output = Storage::new("Inverse Dynamics", labels);
-    output.in_degrees = Some(false);
-    output.metadata.push((
-        String::new(),
-        "Units are S.I. units (second, meters, Newtons, ...)".to_string(),
-    ));
-
-    let mut data = DynamicsData::new(&tree);
-    let mut kinematics = KinematicsData::new(&model);
+    let mut data = DynamicsData::new(tree);
+    let mut kinematics = KinematicsData::new(model);
     let needs_poses = loads.as_ref().is_some_and(|l| l.needs_poses());
     let mut applied = Vec::new();
     let mut external: Vec<ExternalForce> = Vec::new();
+    let mut taus = Vec::with_capacity(motion.time.len());
     let progress = ProgressBar::new(motion.time.len() as u64);
     progress.set_style(
         ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} frames")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    progress.set_message("inverse dynamics");
+    progress.set_message(label.to_string());
     for (i, &t) in motion.time.iter().enumerate() {
         let (qi, ui, ai) = (&q[i], &u[i], &udot[i]);
         if let Some(c) = (0..qi.len()).find(|&c| !(qi[c].is_finite() && ui[c].is_finite() && ai[c].is_finite())) {
@@ -436,7 +461,7 @@ pub fn run(args: IdArgs) -> Result<(), String> {
         external.clear();
         if let Some(loads) = &loads {
             if needs_poses {
-                update_kinematics(&model, &mut kinematics, qi);
+                update_kinematics(model, &mut kinematics, qi);
             }
             let poses = &kinematics.body_pose;
             loads.loads_at_into(
@@ -454,7 +479,7 @@ pub fn run(args: IdArgs) -> Result<(), String> {
                 torque: l.torque,
             }));
         }
-        let tau = rnea(&tree, &mut data, qi, ui, ai, &external);
+        let tau = rnea(tree, &mut data, qi, ui, ai, &external);
         if let Some(c) = tau.iter().position(|v| !v.is_finite()) {
             progress.finish_and_clear();
             return Err(format!(
@@ -463,10 +488,50 @@ pub fn run(args: IdArgs) -> Result<(), String> {
                 model.coordinates[c].name
             ));
         }
-        output.push_row(t, tau).map_err(|e| e.to_string())?;
+        taus.push(tau.to_vec());
         progress.inc(1);
     }
     progress.finish_and_clear();
+    Ok(IdFrames {
+        time: motion.time,
+        q,
+        tau: taus,
+        source: motion_source,
+    })
+}
+
+/// The label of a coordinate's generalized force in `sinew id`'s output.
+pub(crate) fn generalized_force_label(model: &Model, c: usize) -> String {
+    let coordinate = &model.coordinates[c];
+    match coordinate.motion_type {
+        MotionType::Translational => format!("{}_force", coordinate.name),
+        MotionType::Rotational | MotionType::Coupled => format!("{}_moment", coordinate.name),
+    }
+}
+
+/// Runs `sinew id`.
+pub fn run(args: IdArgs) -> Result<(), String> {
+    let model = load_model(args.input.model.as_deref())?;
+    let model_name = args
+        .input
+        .model
+        .as_deref()
+        .map_or_else(|| "the default model".to_string(), |p| p.display().to_string());
+    let tree = MultibodyModel::from_model(&model).map_err(|e| format!("{model_name}: {e}"))?;
+    let frames = generalized_forces(&args.input, &model, &tree, "inverse dynamics")?;
+
+    let labels: Vec<String> = (0..model.coordinates.len())
+        .map(|c| generalized_force_label(&model, c))
+        .collect();
+    let mut output = Storage::new("Inverse Dynamics", labels);
+    output.in_degrees = Some(false);
+    output.metadata.push((
+        String::new(),
+        "Units are S.I. units (second, meters, Newtons, ...)".to_string(),
+    ));
+    for (t, tau) in frames.time.iter().zip(&frames.tau) {
+        output.push_row(*t, tau).map_err(|e| e.to_string())?;
+    }
     output.write(&args.out).map_err(|e| e.to_string())?;
     eprintln!(
         "wrote {} ({} frames, {} generalized forces)",
