@@ -27,6 +27,14 @@ enum Command {
     /// Inverse dynamics along a motion (OpenSim InverseDynamicsTool semantics): generalized
     /// forces per frame, with external loads.
     Id(commands::IdArgs),
+    /// Static optimization along a motion (OpenSim StaticOptimization with
+    /// use_muscle_physiology=false): muscle activations minimizing Σ a², written as
+    /// DIR/activation.sto and DIR/force.sto.
+    So(commands::SoArgs),
+    /// Feasibility repair of a project's motion (paper §7): drives max K to ε, writes the
+    /// repaired project and a JSON report; exits with status 2, still writing both, when the
+    /// motion stays infeasible.
+    Repair(commands::RepairArgs),
 }
 
 fn main() -> ExitCode {
@@ -35,6 +43,11 @@ fn main() -> ExitCode {
         Some(Command::Model(c)) => commands::run_model(c),
         Some(Command::Analyze(c)) => commands::run_analyze(c),
         Some(Command::Id(a)) => commands::run_id(a),
+        Some(Command::So(a)) => commands::run_so(a),
+        Some(Command::Repair(a)) => match commands::run_repair(a) {
+            Ok(code) => return code,
+            Err(message) => Err(message),
+        },
         None => {
             eprintln!(
                 "sinew: the desktop app is not part of this build yet; the command-line tools are.\n\

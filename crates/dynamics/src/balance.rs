@@ -146,6 +146,25 @@ impl SupportPolygon {
         }
     }
 
+    /// Signed horizontal distance (m) from floor point `p` to the polygon's boundary: negative
+    /// inside (minus the distance to the nearest edge), positive outside. Unlike
+    /// [`SupportPolygon::distance`] it changes inside the polygon too, so an optimizer sees how
+    /// close the ZMP is to leaving. An empty polygon is infinitely far.
+    pub fn signed_distance(&self, p: DVec2) -> f64 {
+        let v = &self.vertices;
+        let n = v.len();
+        if n < 3 {
+            return self.distance(p);
+        }
+        let outside = self.distance(p);
+        if outside > 0.0 {
+            return outside;
+        }
+        -(0..n)
+            .map(|i| segment_distance(p, v[i], v[(i + 1) % n]))
+            .fold(f64::INFINITY, f64::min)
+    }
+
     /// The polygon's centroid (area-weighted), or the mean of the vertices when degenerate.
     pub fn centroid(&self) -> DVec2 {
         let v = &self.vertices;

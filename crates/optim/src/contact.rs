@@ -82,7 +82,11 @@ impl ContactSchedule {
                 return Err(format!("contact phases {} and {} leave a gap or overlap", i, i + 1));
             }
         }
-        if let Some(p) = self.phases.iter().position(|p| !(p.start < p.end)) {
+        if let Some(p) = self
+            .phases
+            .iter()
+            .position(|p| p.start.partial_cmp(&p.end) != Some(std::cmp::Ordering::Less))
+        {
             return Err(format!("contact phase {p} is empty or reversed"));
         }
         Ok(())

@@ -52,6 +52,12 @@ pub struct Evaluation {
     pub samples: Vec<SampleResult>,
     /// ∇Kᵢ (dense, one per sample), when asked for.
     pub gradients: Vec<Vec<f64>>,
+    /// ∇ of each sample's signed ZMP distance, when asked for.
+    pub zmp_gradients: Vec<Vec<f64>>,
+    /// Each sample's planted-foot residuals (see `SampleTerms::planted_residual`).
+    pub planted_residuals: Vec<Vec<f64>>,
+    /// ∇ of each of them (per sample, per residual), when asked for.
+    pub planted_gradients: Vec<Vec<Vec<f64>>>,
 }
 
 impl Evaluation {
@@ -219,7 +225,10 @@ impl FeasibilityProblem {
         out.samples.clear();
         if gradients {
             out.gradients.resize(self.n_samples, Vec::new());
+            out.zmp_gradients.resize(self.n_samples, Vec::new());
+            out.planted_gradients.resize(self.n_samples, Vec::new());
         }
+        out.planted_residuals.resize(self.n_samples, Vec::new());
         for i in 0..self.n_samples {
             let u = self.sample_u(i);
             motion.evaluate(&self.basis, u, &mut mq, &mut mqd, &mut mqdd);
@@ -235,9 +244,31 @@ impl FeasibilityProblem {
                 let g = &mut out.gradients[i];
                 g.clear();
                 g.resize(self.n_variables(), 0.0);
-                self.sample_gradient(ws, scratch, motion, u, (&q, &qd, &qdd), stance, sample_dt, planted, g)
-                    .map_err(|e| format!("sample {i} (u = {u:.3}) gradient: {e}"))?;
+                let gz = &mut out.zmp_gradients[i];
+                gz.clear();
+                gz.resize(self.n_variables(), 0.0);
+                let gp = &mut out.planted_gradients[i];
+                gp.resize(ws.terms.planted_residual.len(), Vec::new());
+                for row in gp.iter_mut() {
+                    row.clear();
+                    row.resize(self.n_variables(), 0.0);
+                }
+                self.sample_gradient(
+                    ws,
+                    scratch,
+                    motion,
+                    u,
+                    (&q, &qd, &qdd),
+                    stance,
+                    sample_dt,
+                    planted,
+                    g,
+                    gz,
+                    gp,
+                )
+                .map_err(|e| format!("sample {i} (u = {u:.3}) gradient: {e}"))?;
             }
+            out.planted_residuals[i].clone_from(&ws.terms.planted_residual);
             out.samples.push(result);
             accept_sample(&self.body, ws).map_err(|e| format!("sample {i}: {e}"))?;
         }
@@ -281,6 +312,8 @@ impl FeasibilityProblem {
         dt: Option<f64>,
         planted: &PlantedFeet,
         g: &mut [f64],
+        gz: &mut [f64],
+        gp: &mut [Vec<f64>],
     ) -> Result<(), String> {
         let body = &self.body;
         scratch
@@ -303,27 +336,41 @@ impl FeasibilityProblem {
         let t_f = motion.t_f;
         let (mut qp, mut qdp, mut qddp) = (q.to_vec(), qd.to_vec(), qdd.to_vec());
         let mut dk_dt_f = 0.0;
+        let mut dz_dt_f = 0.0;
+        let z0 = ws.terms.zmp_distance;
         for (d, &c) in self.dofs.iter().enumerate() {
             // q direction: everything changes.
             qp[c] = q[c] + STEP;
             prepare_dynamics(body, scratch, &qp, qd, qdd, stance, planted);
             prepare_muscles(body, scratch, &qp, dt)?;
             let gq = self.delta_k(ws, scratch, true) / STEP;
+            let zq = (scratch.terms.zmp_distance - z0) / STEP;
+            // Foot positions depend on q only.
+            for a in 0..4 {
+                let j = d * m + at.first + a;
+                for (r, row) in gp.iter_mut().enumerate() {
+                    row[j] = (scratch.terms.planted_residual[r] - ws.terms.planted_residual[r]) / STEP * at.value[a];
+                }
+            }
             qp[c] = q[c];
             // q̇ and q̈ directions: only the dynamics.
             qdp[c] = qd[c] + STEP;
             prepare_dynamics(body, scratch, q, &qdp, qdd, stance, planted);
             let gqd = self.delta_k(ws, scratch, false) / STEP;
+            let zqd = (scratch.terms.zmp_distance - z0) / STEP;
             qdp[c] = qd[c];
             qddp[c] = qdd[c] + STEP;
             prepare_dynamics(body, scratch, q, qd, &qddp, stance, planted);
             let gqdd = self.delta_k(ws, scratch, false) / STEP;
+            let zqdd = (scratch.terms.zmp_distance - z0) / STEP;
             qddp[c] = qdd[c];
             for a in 0..4 {
                 let j = d * m + at.first + a;
                 g[j] = gq * at.value[a] + gqd * at.d1[a] / t_f + gqdd * at.d2[a] / (t_f * t_f);
+                gz[j] = zq * at.value[a] + zqd * at.d1[a] / t_f + zqdd * at.d2[a] / (t_f * t_f);
             }
             dk_dt_f += gqd * (-qd[c] / t_f) + gqdd * (-2.0 * qdd[c] / t_f);
+            dz_dt_f += zqd * (-qd[c] / t_f) + zqdd * (-2.0 * qdd[c] / t_f);
         }
         // The fibre velocity's sample interval dt = t_f / (n_s − 1).
         if let Some(dt) = dt {
@@ -333,6 +380,7 @@ impl FeasibilityProblem {
             dk_dt_f += gdt * dt / t_f;
         }
         g[self.n_variables() - 1] = dk_dt_f;
+        gz[self.n_variables() - 1] = dz_dt_f;
         Ok(())
     }
 }

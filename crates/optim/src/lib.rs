@@ -2,12 +2,16 @@
 //! sharing, the infeasibility K and the SQP feasibility repair).
 
 pub mod bspline;
+pub mod constrained_sqp;
 pub mod contact;
 pub mod feasibility;
 pub mod force_sharing;
 pub mod kick;
 pub mod motion;
+pub mod objective;
+pub mod project;
 pub mod repair;
 pub mod sample;
+pub mod spacetime;
 pub mod sqp;
 pub mod static_optimization;

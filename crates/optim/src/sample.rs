@@ -75,11 +75,11 @@ impl BodySetup {
         let mut muscle_dofs = Vec::new();
         let mut torque_dofs = Vec::new();
         let mut unactuated_dofs = Vec::new();
-        for c in 0..n {
+        for (c, muscles) in crossed.iter().enumerate() {
             if root_dofs.contains(&c) || model.is_dependent(c) {
                 continue;
             }
-            if !crossed[c].is_empty() {
+            if !muscles.is_empty() {
                 muscle_dofs.push(c);
             } else if let Some(s) = model.coordinates[c].strength {
                 torque_dofs.push((c, s));
@@ -141,6 +141,8 @@ pub struct SampleResult {
     pub planted: f64,
     /// The ZMP, if the ground is pressed.
     pub zmp: Option<DVec3>,
+    /// Signed distance of the ZMP from the support polygon's boundary (m, negative inside).
+    pub zmp_distance: f64,
     /// The centre of mass.
     pub com: DVec3,
 }
@@ -162,9 +164,19 @@ pub struct SampleTerms {
     pub planted: f64,
     /// ZMP.
     pub zmp: Option<DVec3>,
+    /// Signed distance (m) of the ZMP from the support polygon's boundary (negative inside);
+    /// [`NO_ZMP_DISTANCE`] without support or without a ZMP.
+    pub zmp_distance: f64,
     /// Centre of mass.
     pub com: DVec3,
+    /// Planted-foot residuals: for each supporting foot (left then right), each sole vertex's
+    /// displacement from where it was planted, x y z (m); zero for a foot in the air. Fixed
+    /// length: 3 × (left vertices + right vertices).
+    pub planted_residual: Vec<f64>,
 }
+
+/// The ZMP distance reported when there is no support or no ZMP.
+pub const NO_ZMP_DISTANCE: f64 = 1.0;
 
 /// Reusable per-thread scratch for samples.
 pub struct SampleWorkspace {
@@ -252,14 +264,21 @@ pub fn prepare_dynamics(
     ws.polygon.update(&ws.dynamics, &supporting[..n_support]);
     let balance = balance_term(&wrench, &ws.polygon, com, n_support > 0);
     let mut planted_error = 0.0;
+    let n_residual = 3 * (left.polygon.len() + right.polygon.len());
+    ws.terms.planted_residual.resize(n_residual, 0.0);
+    ws.terms.planted_residual.fill(0.0);
+    let mut slot = 0;
     for (on, sole, reference) in [
         (stance.left(), left, &planted.left),
         (stance.right(), right, &planted.right),
     ] {
-        if on {
-            for (v, r) in sole.polygon.iter().zip(reference) {
-                planted_error += (ws.dynamics.point(sole.body, *v) - *r).length_squared();
+        for (k, v) in sole.polygon.iter().enumerate() {
+            if on && let Some(r) = reference.get(k) {
+                let delta = ws.dynamics.point(sole.body, *v) - *r;
+                planted_error += delta.length_squared();
+                ws.terms.planted_residual[slot..slot + 3].copy_from_slice(&delta.to_array());
             }
+            slot += 3;
         }
     }
     let planted_term = setup.weight * setup.weight * planted_error;
@@ -297,6 +316,10 @@ pub fn prepare_dynamics(
     t.planted = planted_term;
     t.other = torque_driven + balance * balance + planted_term;
     t.zmp = zmp(&wrench);
+    t.zmp_distance = match (n_support, t.zmp) {
+        (0, _) | (_, None) => NO_ZMP_DISTANCE,
+        (_, Some(p)) => ws.polygon.signed_distance(glam::DVec2::new(p.x, p.z)),
+    };
     t.com = com;
 }
 
@@ -339,6 +362,7 @@ pub fn solve_sample(setup: &BodySetup, ws: &mut SampleWorkspace) -> Result<Sampl
         balance: t.balance,
         planted: t.planted,
         zmp: t.zmp,
+        zmp_distance: t.zmp_distance,
         com: t.com,
     })
 }

@@ -286,8 +286,8 @@ impl<O: MinimaxProblem> Solver<O, SqpState> for MinimaxSqp {
         let mut y = vec![0.0; n];
         for (i, mu) in step.multipliers.iter().enumerate() {
             if *mu > 0.0 {
-                for j in 0..n {
-                    y[j] += mu * (self.g_trial[i][j] - self.g[i][j]);
+                for ((yj, new), old) in y.iter_mut().zip(&self.g_trial[i]).zip(&self.g[i]) {
+                    *yj += mu * (new - old);
                 }
             }
         }

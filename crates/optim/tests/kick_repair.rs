@@ -52,4 +52,21 @@ fn the_kick_repairs_to_epsilon() {
         "the sketch must be clearly infeasible"
     );
     assert!(result.feasible, "max K {} > ε {}", result.final_max_k, settings.epsilon);
+    assert!(result.per_sample_k.iter().all(|k| *k <= settings.epsilon));
+    // Feasible between the samples too: 4× denser sampling stays within 10 ε.
+    let body = BodySetup::new(model.clone(), MuscleEdits::for_model(&model)).unwrap();
+    let dense =
+        FeasibilityProblem::new(body, kick_dofs(&model), &motion, kick_schedule(), 4 * n_s, (0.3, 3.0)).unwrap();
+    let mut ws = SampleWorkspace::new(&dense.body);
+    let mut scratch = SampleWorkspace::new(&dense.body);
+    let mut eval = Evaluation::default();
+    dense
+        .evaluate(&result.motion, &mut ws, &mut scratch, false, &mut eval)
+        .unwrap();
+    eprintln!("4× denser samples: max K {:.3}", eval.max_k());
+    assert!(
+        eval.max_k() <= 10.0 * settings.epsilon,
+        "between samples max K {}",
+        eval.max_k()
+    );
 }

@@ -5,12 +5,16 @@ mod analyze_muscles;
 mod inverse_dynamics;
 mod model_convert;
 mod model_info;
+mod repair;
+mod static_optimization;
 
 use std::path::PathBuf;
 
 use clap::{Subcommand, ValueEnum};
 
 pub use inverse_dynamics::{IdArgs, run as run_id};
+pub use repair::{RepairArgs, run as run_repair};
+pub use static_optimization::{SoArgs, run as run_so};
 
 /// `sinew model …`
 #[derive(Subcommand, Debug)]

@@ -1,0 +1,385 @@
+//! An SQP for `min J(x) s.t. Kᵢ(x) ≤ ε, x_min ≤ x ≤ x_max` (the paper's eq 38, spacetime
+//! optimization from a feasible motion), as an argmin `Solver`. Each iteration solves, with
+//! Clarabel, `min ½dᵀHd + ∇Jᵀd + ρσ  s.t.  Kᵢ + ∇Kᵢᵀd ≤ ε + σ, σ ≥ 0`, bounds and a box trust
+//! region (the elastic σ keeps the QP solvable when the linearization is), line-searches on the
+//! ℓ∞ merit `J + ρ·max(0, maxᵢ Kᵢ − ε)`, and updates H by damped BFGS on the Lagrangian
+//! `J + Σ μᵢ Kᵢ`. The cost argmin tracks is the merit, so its best iterate is the best
+//! feasible-or-nearly-feasible one.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use argmin::core::{Error as ArgminError, IterState, KV, Problem, Solver, State, TerminationReason, TerminationStatus};
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use nalgebra::{DMatrix, DVector};
+
+/// A constrained problem: an objective and the constraint functions Kᵢ.
+pub trait ConstrainedProblem {
+    /// Number of variables.
+    fn n_variables(&self) -> usize;
+    /// Lower bounds.
+    fn lower(&self) -> &[f64];
+    /// Upper bounds.
+    fn upper(&self) -> &[f64];
+    /// The constraint bound ε.
+    fn epsilon(&self) -> f64;
+    /// J(x) and, with `gradients`, ∇J into `gj`; Kᵢ(x) into `k` and, with `gradients`, ∇Kᵢ into
+    /// `g`.
+    fn evaluate(
+        &mut self,
+        x: &[f64],
+        gradients: bool,
+        gj: &mut Vec<f64>,
+        k: &mut Vec<f64>,
+        g: &mut Vec<Vec<f64>>,
+    ) -> Result<f64, String>;
+}
+
+/// The state: x and the merit.
+pub type ConstrainedState = IterState<Vec<f64>, (), (), (), (), f64>;
+
+/// The solver.
+pub struct ConstrainedSqp {
+    cancel: Arc<AtomicBool>,
+    penalty: f64,
+    trust: f64,
+    hessian: DMatrix<f64>,
+    j: f64,
+    gj: Vec<f64>,
+    k: Vec<f64>,
+    g: Vec<Vec<f64>>,
+    trial_gj: Vec<f64>,
+    trial_k: Vec<f64>,
+    trial_g: Vec<Vec<f64>>,
+    stop: Option<TerminationReason>,
+    /// Objective at the current iterate.
+    pub objective: f64,
+}
+
+impl ConstrainedSqp {
+    /// A solver with initial trust region `trust` and ℓ∞ penalty `penalty` (raised when the
+    /// multipliers exceed it).
+    pub fn new(trust: f64, penalty: f64, cancel: Arc<AtomicBool>) -> Self {
+        Self {
+            cancel,
+            penalty,
+            trust,
+            hessian: DMatrix::zeros(0, 0),
+            j: 0.0,
+            gj: Vec::new(),
+            k: Vec::new(),
+            g: Vec::new(),
+            trial_gj: Vec::new(),
+            trial_k: Vec::new(),
+            trial_g: Vec::new(),
+            stop: None,
+            objective: 0.0,
+        }
+    }
+
+    fn merit(&self, j: f64, k: &[f64], epsilon: f64) -> f64 {
+        let violation = k.iter().copied().fold(0.0f64, |a, v| a.max(v - epsilon));
+        j + self.penalty * violation
+    }
+}
+
+struct Step {
+    d: Vec<f64>,
+    sigma: f64,
+    multipliers: Vec<f64>,
+    predicted: f64,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn solve_step(
+    h: &DMatrix<f64>,
+    gj: &[f64],
+    k: &[f64],
+    g: &[Vec<f64>],
+    x: &[f64],
+    lower: &[f64],
+    upper: &[f64],
+    epsilon: f64,
+    penalty: f64,
+    trust: f64,
+) -> Result<Step, String> {
+    let n = x.len();
+    let ns = k.len();
+    let nvar = n + 1; // d, σ
+    let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
+    for j in 0..n {
+        for i in 0..=j {
+            let v = 0.5 * (h[(i, j)] + h[(j, i)]);
+            if v != 0.0 {
+                rowval.push(i);
+                nzval.push(v);
+            }
+        }
+        colptr.push(rowval.len());
+    }
+    colptr.push(rowval.len());
+    let p = CscMatrix::new(nvar, nvar, colptr, rowval, nzval);
+    let mut q = gj.to_vec();
+    q.push(penalty);
+    // Rows: ∇Kᵢᵀd − σ ≤ ε − Kᵢ; −σ ≤ 0; d ≤ min(u − x, Δ); −d ≤ min(x − l, Δ).
+    let rows = ns + 1 + 2 * n;
+    let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
+    for j in 0..n {
+        for (i, gi) in g.iter().enumerate() {
+            if gi[j] != 0.0 {
+                rowval.push(i);
+                nzval.push(gi[j]);
+            }
+        }
+        rowval.push(ns + 1 + j);
+        nzval.push(1.0);
+        rowval.push(ns + 1 + n + j);
+        nzval.push(-1.0);
+        colptr.push(rowval.len());
+    }
+    for i in 0..ns {
+        rowval.push(i);
+        nzval.push(-1.0);
+    }
+    rowval.push(ns);
+    nzval.push(-1.0);
+    colptr.push(rowval.len());
+    let a = CscMatrix::new(rows, nvar, colptr, rowval, nzval);
+    let mut b: Vec<f64> = k.iter().map(|v| epsilon - v).collect();
+    b.push(0.0);
+    for j in 0..n {
+        b.push((upper[j] - x[j]).max(0.0).min(trust));
+    }
+    for j in 0..n {
+        b.push((x[j] - lower[j]).max(0.0).min(trust));
+    }
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(100)
+        .build()
+        .map_err(|e| format!("{e:?}"))?;
+    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &[SupportedConeT::NonnegativeConeT(rows)], settings)
+        .map_err(|e| e.to_string())?;
+    solver.solve();
+    match solver.solution.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+        other => return Err(format!("the step QP stopped: {other:?}")),
+    }
+    let sol = &solver.solution;
+    let d = sol.x[..n].to_vec();
+    let sigma = sol.x[n].max(0.0);
+    // Predicted merit change: linearized J change + penalty × (new linearized violation − old).
+    let old_violation = k.iter().copied().fold(0.0f64, |acc, v| acc.max(v - epsilon));
+    let lin_j: f64 = gj.iter().zip(&d).map(|(a, b)| a * b).sum();
+    let predicted = lin_j + penalty * (sigma - old_violation);
+    Ok(Step {
+        d,
+        sigma,
+        multipliers: sol.z[..ns].to_vec(),
+        predicted,
+    })
+}
+
+fn damped_bfgs(h: &mut DMatrix<f64>, s: &[f64], y: &[f64]) {
+    let s = DVector::from_column_slice(s);
+    let mut y = DVector::from_column_slice(y);
+    let hs = &*h * &s;
+    let shs = s.dot(&hs);
+    if shs <= 1e-16 {
+        return;
+    }
+    let sy = s.dot(&y);
+    if sy < 0.2 * shs {
+        let theta = 0.8 * shs / (shs - sy);
+        y = &y * theta + &hs * (1.0 - theta);
+    }
+    let sy = s.dot(&y);
+    if sy > 1e-16 {
+        *h += &y * y.transpose() / sy - &hs * hs.transpose() / shs;
+    }
+}
+
+impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
+    fn name(&self) -> &str {
+        "Sinew constrained SQP"
+    }
+
+    fn init(
+        &mut self,
+        problem: &mut Problem<O>,
+        state: ConstrainedState,
+    ) -> Result<(ConstrainedState, Option<KV>), ArgminError> {
+        let op = problem.problem.as_mut().ok_or_else(|| ArgminError::msg("no problem"))?;
+        let x = state
+            .get_param()
+            .cloned()
+            .ok_or_else(|| ArgminError::msg("no initial x"))?;
+        let x: Vec<f64> = x
+            .iter()
+            .zip(op.lower())
+            .zip(op.upper())
+            .map(|((v, l), u)| v.clamp(*l, *u))
+            .collect();
+        self.j = op
+            .evaluate(&x, true, &mut self.gj, &mut self.k, &mut self.g)
+            .map_err(ArgminError::msg)?;
+        self.objective = self.j;
+        self.hessian = DMatrix::identity(x.len(), x.len());
+        let merit = self.merit(self.j, &self.k, op.epsilon());
+        Ok((state.param(x).cost(merit), None))
+    }
+
+    fn next_iter(
+        &mut self,
+        problem: &mut Problem<O>,
+        mut state: ConstrainedState,
+    ) -> Result<(ConstrainedState, Option<KV>), ArgminError> {
+        if self.cancel.load(Ordering::Relaxed) {
+            self.stop = Some(TerminationReason::SolverExit("cancelled".into()));
+            return Ok((state, None));
+        }
+        let op = problem.problem.as_mut().ok_or_else(|| ArgminError::msg("no problem"))?;
+        let eps = op.epsilon();
+        let x = state.take_param().ok_or_else(|| ArgminError::msg("no x"))?;
+        let merit = self.merit(self.j, &self.k, eps);
+        let step = solve_step(
+            &self.hessian,
+            &self.gj,
+            &self.k,
+            &self.g,
+            &x,
+            op.lower(),
+            op.upper(),
+            eps,
+            self.penalty,
+            self.trust,
+        )
+        .map_err(ArgminError::msg)?;
+        let max_mu = step.multipliers.iter().copied().fold(0.0, f64::max);
+        if max_mu > 0.5 * self.penalty {
+            self.penalty = 2.0 * max_mu.max(self.penalty);
+        }
+        if step.predicted > -1e-12 * (1.0 + merit.abs()) {
+            self.stop = Some(TerminationReason::SolverConverged);
+            return Ok((state.param(x).cost(merit), None));
+        }
+        let mut alpha = 1.0;
+        let mut accepted = None;
+        for _ in 0..6 {
+            let trial: Vec<f64> = x.iter().zip(&step.d).map(|(v, d)| v + alpha * d).collect();
+            let j = op
+                .evaluate(&trial, false, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g)
+                .map_err(ArgminError::msg)?;
+            let m = self.merit(j, &self.trial_k, eps);
+            if m <= merit + 0.1 * alpha * step.predicted {
+                accepted = Some(trial);
+                break;
+            }
+            alpha *= 0.5;
+        }
+        let Some(x_new) = accepted else {
+            self.trust *= 0.25;
+            if self.trust < 1e-6 {
+                self.stop = Some(TerminationReason::SolverExit(
+                    "line search failed at the smallest trust region".into(),
+                ));
+            }
+            return Ok((state.param(x).cost(merit), None));
+        };
+        let j_new = op
+            .evaluate(&x_new, true, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g)
+            .map_err(ArgminError::msg)?;
+        let n = x.len();
+        let s: Vec<f64> = (0..n).map(|i| x_new[i] - x[i]).collect();
+        let mut y: Vec<f64> = (0..n).map(|i| self.trial_gj[i] - self.gj[i]).collect();
+        for (i, mu) in step.multipliers.iter().enumerate() {
+            if *mu > 0.0 {
+                for (jj, yj) in y.iter_mut().enumerate() {
+                    *yj += mu * (self.trial_g[i][jj] - self.g[i][jj]);
+                }
+            }
+        }
+        damped_bfgs(&mut self.hessian, &s, &y);
+        self.j = j_new;
+        self.objective = j_new;
+        std::mem::swap(&mut self.gj, &mut self.trial_gj);
+        std::mem::swap(&mut self.k, &mut self.trial_k);
+        std::mem::swap(&mut self.g, &mut self.trial_g);
+        if alpha == 1.0 {
+            self.trust = (self.trust * 2.0).min(1.0);
+        }
+        let merit_new = self.merit(self.j, &self.k, eps);
+        let kv = argmin::kv!("objective" => self.j; "alpha" => alpha; "sigma" => step.sigma;);
+        Ok((state.param(x_new).cost(merit_new), Some(kv)))
+    }
+
+    fn terminate(&mut self, _state: &ConstrainedState) -> TerminationStatus {
+        match self.stop.take() {
+            Some(r) => TerminationStatus::Terminated(r),
+            None => TerminationStatus::NotTerminated,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use argmin::core::Executor;
+
+    /// min (a − 2)² + (b − 1)² s.t. a² + b² ≤ 1: the answer is the unit-circle point towards (2, 1).
+    struct Circle {
+        lower: Vec<f64>,
+        upper: Vec<f64>,
+    }
+
+    impl ConstrainedProblem for Circle {
+        fn n_variables(&self) -> usize {
+            2
+        }
+        fn lower(&self) -> &[f64] {
+            &self.lower
+        }
+        fn upper(&self) -> &[f64] {
+            &self.upper
+        }
+        fn epsilon(&self) -> f64 {
+            1.0
+        }
+        fn evaluate(
+            &mut self,
+            x: &[f64],
+            gradients: bool,
+            gj: &mut Vec<f64>,
+            k: &mut Vec<f64>,
+            g: &mut Vec<Vec<f64>>,
+        ) -> Result<f64, String> {
+            let (a, b) = (x[0], x[1]);
+            k.clear();
+            k.push(a * a + b * b);
+            if gradients {
+                gj.clear();
+                gj.extend([2.0 * (a - 2.0), 2.0 * (b - 1.0)]);
+                g.clear();
+                g.push(vec![2.0 * a, 2.0 * b]);
+            }
+            Ok((a - 2.0).powi(2) + (b - 1.0).powi(2))
+        }
+    }
+
+    #[test]
+    fn finds_the_constrained_minimum() {
+        let solver = ConstrainedSqp::new(0.5, 10.0, Arc::new(AtomicBool::new(false)));
+        let problem = Circle {
+            lower: vec![-3.0; 2],
+            upper: vec![3.0; 2],
+        };
+        let res = Executor::new(problem, solver)
+            .configure(|s| s.param(vec![0.0, 0.0]).max_iters(100))
+            .run()
+            .unwrap();
+        let x = res.state.get_best_param().unwrap();
+        let r = 5f64.sqrt();
+        assert!((x[0] - 2.0 / r).abs() < 1e-4 && (x[1] - 1.0 / r).abs() < 1e-4, "{x:?}");
+    }
+}

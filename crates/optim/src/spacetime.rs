@@ -1,0 +1,222 @@
+//! Spacetime optimization (paper §8, eq 38): from a feasible motion, minimize an objective while
+//! every Kᵢ stays ≤ ε, with the constrained SQP.
+
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use argmin::core::{Executor, State, TerminationReason};
+
+use crate::constrained_sqp::{ConstrainedProblem, ConstrainedSqp};
+use crate::feasibility::{Evaluation, FeasibilityProblem};
+use crate::motion::SplineMotion;
+use crate::objective::Objective;
+use crate::sample::{NO_ZMP_DISTANCE, SampleWorkspace};
+
+/// The spacetime problem as the constrained SQP sees it. Each constraint Kᵢ ≤ ε is posed as
+/// `√((Kᵢ + δ)/ε) ≤ √(1 + δ/ε)` (δ = ε/100): K is a sum of squared torques, so its square root
+/// is close to linear in x and the linearized constraints the QP sees stay honest a step away
+/// (with K itself, steps along active constraints overshoot ε and every line search fails).
+/// The balance part of K (s², zero with the ZMP inside the polygon, so its gradient says nothing
+/// until the ZMP has left) is also posed as the ZMP's signed distance from the polygon's
+/// boundary, which tells the QP how close each sample is to tipping. J is divided by |J| of the
+/// start motion, so a violation of ε costs about as much as the whole
+/// objective and the ℓ∞ merit cannot trade feasibility for objective.
+pub struct SpacetimeProblem<'p> {
+    problem: &'p FeasibilityProblem,
+    objective: &'p Objective,
+    motion: SplineMotion,
+    ws: SampleWorkspace,
+    scratch: SampleWorkspace,
+    eval: Evaluation,
+    k_scale: f64,
+    j_scale: f64,
+    epsilon: f64,
+}
+
+impl ConstrainedProblem for SpacetimeProblem<'_> {
+    fn n_variables(&self) -> usize {
+        self.problem.n_variables()
+    }
+    fn lower(&self) -> &[f64] {
+        &self.problem.lower
+    }
+    fn upper(&self) -> &[f64] {
+        &self.problem.upper
+    }
+    fn epsilon(&self) -> f64 {
+        (1.0 + SQRT_OFFSET).sqrt()
+    }
+    fn evaluate(
+        &mut self,
+        x: &[f64],
+        gradients: bool,
+        gj: &mut Vec<f64>,
+        k: &mut Vec<f64>,
+        g: &mut Vec<Vec<f64>>,
+    ) -> Result<f64, String> {
+        self.motion.set_from_vector(x);
+        self.problem
+            .evaluate(&self.motion, &mut self.ws, &mut self.scratch, gradients, &mut self.eval)?;
+        k.clear();
+        k.extend(
+            self.eval
+                .samples
+                .iter()
+                .map(|s| (s.k / self.k_scale + SQRT_OFFSET).sqrt()),
+        );
+        // Balance as a signed distance: the ZMP may leave the support polygon by at most the
+        // distance at which s alone reaches √ε.
+        let bound = self.epsilon();
+        let allowed = self.epsilon.sqrt() / self.problem.body.weight;
+        let supported: Vec<bool> = self
+            .eval
+            .samples
+            .iter()
+            .map(|s| s.zmp_distance != NO_ZMP_DISTANCE)
+            .collect();
+        for (s, on) in self.eval.samples.iter().zip(&supported) {
+            k.push(if *on {
+                bound + (s.zmp_distance - allowed) / ZMP_DISTANCE_SCALE
+            } else {
+                bound - 1.0
+            });
+        }
+        // Planted feet: each residual component within the distance at which the planted term
+        // alone reaches ε (both signs).
+        let tol = self.epsilon.sqrt() / self.problem.body.weight;
+        for res in &self.eval.planted_residuals {
+            for r in res {
+                k.push(bound + (r - tol) / ZMP_DISTANCE_SCALE);
+                k.push(bound + (-r - tol) / ZMP_DISTANCE_SCALE);
+            }
+        }
+        if gradients {
+            let ns = self.eval.samples.len();
+            let np: usize = self.eval.planted_residuals.iter().map(|r| 2 * r.len()).sum();
+            g.resize(2 * ns + np, Vec::new());
+            let mut row = 2 * ns;
+            for rows in &self.eval.planted_gradients {
+                for src in rows {
+                    for sign in [1.0, -1.0] {
+                        g[row].clear();
+                        g[row].extend(src.iter().map(|v| sign * v / ZMP_DISTANCE_SCALE));
+                        row += 1;
+                    }
+                }
+            }
+            for i in 0..ns {
+                let c = k[i];
+                g[i].clear();
+                g[i].extend(self.eval.gradients[i].iter().map(|v| v / (self.k_scale * 2.0 * c)));
+                let gz = &mut g[ns + i];
+                gz.clear();
+                if supported[i] {
+                    gz.extend(self.eval.zmp_gradients[i].iter().map(|v| v / ZMP_DISTANCE_SCALE));
+                } else {
+                    gz.resize(self.n_variables(), 0.0);
+                }
+            }
+            gj.resize(self.n_variables(), 0.0);
+        }
+        let j = self.objective.evaluate(
+            self.problem,
+            &self.motion,
+            &mut self.scratch,
+            gradients.then_some(&mut gj[..]),
+        )?;
+        if gradients {
+            gj.iter_mut().for_each(|v| *v /= self.j_scale);
+        }
+        Ok(j / self.j_scale)
+    }
+}
+
+/// δ/ε of the square-root constraint form.
+const SQRT_OFFSET: f64 = 0.01;
+
+/// ZMP distances are measured in units of this length (m) in the constraints.
+const ZMP_DISTANCE_SCALE: f64 = 0.01;
+
+/// The outcome of a spacetime optimization.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OptimizeResult {
+    /// The best motion found.
+    pub motion: SplineMotion,
+    /// J of the start motion.
+    pub initial_objective: f64,
+    /// J of the result.
+    pub final_objective: f64,
+    /// max K of the result (N²·m²).
+    pub final_max_k: f64,
+    /// K per sample of the result.
+    pub per_sample_k: Vec<f64>,
+    /// ε.
+    pub epsilon: f64,
+    /// Whether every Kᵢ ≤ ε.
+    pub feasible: bool,
+    /// Iterations.
+    pub iterations: u64,
+    /// Why it stopped.
+    pub termination: String,
+    /// Wall time (s).
+    pub wall_seconds: f64,
+}
+
+/// Optimizes `objective` from `motion` (normally a repaired, feasible motion) keeping Kᵢ ≤ ε.
+pub fn optimize(
+    problem: &FeasibilityProblem,
+    motion: &SplineMotion,
+    objective: &Objective,
+    epsilon: f64,
+    max_iterations: u64,
+    cancel: Arc<AtomicBool>,
+) -> Result<OptimizeResult, String> {
+    let start = Instant::now();
+    let mut ws = SampleWorkspace::new(&problem.body);
+    let initial_objective = objective.evaluate(problem, motion, &mut ws, None)?;
+    let k_scale = epsilon;
+    let j_scale = initial_objective.abs().max(1e-3);
+    let sp = SpacetimeProblem {
+        problem,
+        objective,
+        motion: motion.clone(),
+        ws: SampleWorkspace::new(&problem.body),
+        scratch: SampleWorkspace::new(&problem.body),
+        eval: Evaluation::default(),
+        k_scale,
+        j_scale,
+        epsilon,
+    };
+    let solver = ConstrainedSqp::new(0.1, 10.0, cancel);
+    let result = Executor::new(sp, solver)
+        .configure(|s| s.param(motion.to_vector()).max_iters(max_iterations))
+        .run()
+        .map_err(|e| format!("spacetime optimization failed: {e}"))?;
+    let state = result.state();
+    let best = state.get_best_param().cloned().unwrap_or_else(|| motion.to_vector());
+    let mut out = motion.clone();
+    out.set_from_vector(&best);
+    let termination = match state.get_termination_reason() {
+        Some(TerminationReason::SolverConverged) => "converged".to_string(),
+        Some(r) => r.text().to_string(),
+        None => "stopped".to_string(),
+    };
+    let mut scratch = SampleWorkspace::new(&problem.body);
+    let mut eval = Evaluation::default();
+    problem.evaluate(&out, &mut ws, &mut scratch, false, &mut eval)?;
+    let final_objective = objective.evaluate(problem, &out, &mut ws, None)?;
+    let final_max_k = eval.max_k();
+    Ok(OptimizeResult {
+        motion: out,
+        initial_objective,
+        final_objective,
+        final_max_k,
+        per_sample_k: eval.samples.iter().map(|s| s.k).collect(),
+        epsilon,
+        feasible: final_max_k <= epsilon,
+        iterations: state.get_iter(),
+        termination,
+        wall_seconds: start.elapsed().as_secs_f64(),
+    })
+}
