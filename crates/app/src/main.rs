@@ -35,6 +35,11 @@ enum Command {
     /// repaired project and a JSON report; exits with status 2, still writing both, when the
     /// motion stays infeasible.
     Repair(commands::RepairArgs),
+    /// Spacetime optimization of a project's motion (paper §8): minimizes effort, closeness to
+    /// the keyframes or the height objective while every Kᵢ stays ≤ ε (repairing the motion
+    /// first when it is not yet feasible); writes the optimized project and a JSON report;
+    /// exits with status 2, still writing both, when the result is infeasible.
+    Optimize(commands::OptimizeArgs),
 }
 
 fn main() -> ExitCode {
@@ -45,6 +50,10 @@ fn main() -> ExitCode {
         Some(Command::Id(a)) => commands::run_id(a),
         Some(Command::So(a)) => commands::run_so(a),
         Some(Command::Repair(a)) => match commands::run_repair(a) {
+            Ok(code) => return code,
+            Err(message) => Err(message),
+        },
+        Some(Command::Optimize(a)) => match commands::run_optimize(a) {
             Ok(code) => return code,
             Err(message) => Err(message),
         },

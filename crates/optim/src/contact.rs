@@ -4,10 +4,11 @@ use serde::{Deserialize, Serialize};
 use sinew_dynamics::balance::Support;
 
 /// Which feet are on the ground.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Stance {
     /// No foot: flight.
+    #[default]
     None,
     /// Left foot only.
     Left,

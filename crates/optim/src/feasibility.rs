@@ -13,11 +13,14 @@
 use sinew_core::kinematics::{KinematicsData, update_kinematics};
 
 use crate::bspline::CubicBasis;
-use crate::contact::ContactSchedule;
+use rayon::prelude::*;
+
+use crate::contact::{ContactSchedule, Stance};
+use crate::force_sharing::FeasibilitySolution;
 use crate::motion::SplineMotion;
 use crate::sample::{
-    BodySetup, PlantedFeet, SampleResult, SampleWorkspace, accept_sample, evaluate_sample, prepare_dynamics,
-    prepare_muscles,
+    BodySetup, PlantedFeet, SampleResult, SampleTerms, SampleWorkspace, accept_sample, evaluate_sample,
+    prepare_dynamics, prepare_muscles,
 };
 
 /// Step of the one-sided differences of the cheap per-sample parts.
@@ -45,9 +48,32 @@ pub struct FeasibilityProblem {
     basis: CubicBasis,
 }
 
+/// What a sample's gradient needs from the sequential pass.
+#[derive(Clone, Debug, Default)]
+pub struct SampleBase {
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    qdd: Vec<f64>,
+    u: f64,
+    stance: Stance,
+    dt: Option<f64>,
+    phase: usize,
+    terms: SampleTerms,
+    solution: FeasibilitySolution,
+    forces: Vec<f64>,
+    min: Vec<f64>,
+    max: Vec<f64>,
+    fiber_min: Vec<f64>,
+    fiber_max: Vec<f64>,
+    previous: Vec<f64>,
+    has_previous: bool,
+}
+
 /// A motion's evaluation.
 #[derive(Clone, Debug, Default)]
 pub struct Evaluation {
+    /// Snapshots of the samples for the gradients.
+    pub bases: Vec<SampleBase>,
     /// Per sample.
     pub samples: Vec<SampleResult>,
     /// ∇Kᵢ (dense, one per sample), when asked for.
@@ -223,12 +249,10 @@ impl FeasibilityProblem {
         let dt = motion.t_f / (self.n_samples - 1) as f64;
         ws.limits.reset();
         out.samples.clear();
-        if gradients {
-            out.gradients.resize(self.n_samples, Vec::new());
-            out.zmp_gradients.resize(self.n_samples, Vec::new());
-            out.planted_gradients.resize(self.n_samples, Vec::new());
-        }
         out.planted_residuals.resize(self.n_samples, Vec::new());
+        if gradients {
+            out.bases.resize(self.n_samples, SampleBase::default());
+        }
         for i in 0..self.n_samples {
             let u = self.sample_u(i);
             motion.evaluate(&self.basis, u, &mut mq, &mut mqd, &mut mqdd);
@@ -236,65 +260,118 @@ impl FeasibilityProblem {
             self.scatter(&mqd, &mut qd);
             self.scatter(&mqdd, &mut qdd);
             let stance = self.schedule.stance_at(u);
-            let planted = &self.planted[self.phase_index(u)];
+            let phase = self.phase_index(u);
             let sample_dt = (i > 0).then_some(dt);
-            let result = evaluate_sample(&self.body, ws, &q, &qd, &qdd, stance, sample_dt, planted)
+            if gradients {
+                // The state the gradient holds fixed: previous fibre lengths before this sample.
+                let b = &mut out.bases[i];
+                b.previous.clone_from(&ws.limits.previous_fiber_length);
+                b.has_previous = ws.limits.has_previous;
+            }
+            let result = evaluate_sample(&self.body, ws, &q, &qd, &qdd, stance, sample_dt, &self.planted[phase])
                 .map_err(|e| format!("sample {i} (u = {u:.3}): {e}"))?;
             if gradients {
-                let g = &mut out.gradients[i];
-                g.clear();
-                g.resize(self.n_variables(), 0.0);
-                let gz = &mut out.zmp_gradients[i];
-                gz.clear();
-                gz.resize(self.n_variables(), 0.0);
-                let gp = &mut out.planted_gradients[i];
-                gp.resize(ws.terms.planted_residual.len(), Vec::new());
-                for row in gp.iter_mut() {
-                    row.clear();
-                    row.resize(self.n_variables(), 0.0);
-                }
-                self.sample_gradient(
-                    ws,
-                    scratch,
-                    motion,
-                    u,
-                    (&q, &qd, &qdd),
-                    stance,
-                    sample_dt,
-                    planted,
-                    g,
-                    gz,
-                    gp,
-                )
-                .map_err(|e| format!("sample {i} (u = {u:.3}) gradient: {e}"))?;
+                let b = &mut out.bases[i];
+                b.q.clone_from(&q);
+                b.qd.clone_from(&qd);
+                b.qdd.clone_from(&qdd);
+                b.u = u;
+                b.stance = stance;
+                b.dt = sample_dt;
+                b.phase = phase;
+                b.terms.clone_from(&ws.terms);
+                b.solution.clone_from(&ws.qp.solution);
+                b.forces.clone_from(&ws.forces);
+                b.min.clone_from(&ws.limits.min);
+                b.max.clone_from(&ws.limits.max);
+                b.fiber_min.clone_from(&ws.limits.fiber_length_at_min);
+                b.fiber_max.clone_from(&ws.limits.fiber_length_at_max);
             }
             out.planted_residuals[i].clone_from(&ws.terms.planted_residual);
             out.samples.push(result);
             accept_sample(&self.body, ws).map_err(|e| format!("sample {i}: {e}"))?;
+        }
+        if gradients {
+            self.gradients_in_parallel(motion.t_f, scratch, out)?;
         }
         Ok(())
     }
 
     /// The change of this sample's K for the cheap-part change held in `scratch` (relative to
     /// the solved sample in `ws`); `muscles` says whether arms and limits were recomputed.
-    fn delta_k(&self, ws: &SampleWorkspace, scratch: &SampleWorkspace, muscles: bool) -> f64 {
-        let sol = &ws.qp.solution;
-        let (base, pert) = (&ws.terms, &scratch.terms);
+    /// Every sample's gradients from the snapshots of the sequential pass, samples split in
+    /// contiguous chunks over rayon's threads, one scratch workspace per chunk. Each gradient
+    /// depends only on its snapshot, so the result is bit-identical whatever the thread count.
+    fn gradients_in_parallel(
+        &self,
+        t_f: f64,
+        scratch: &mut SampleWorkspace,
+        out: &mut Evaluation,
+    ) -> Result<(), String> {
+        let n = self.n_samples;
+        let nv = self.n_variables();
+        let n_residual = out.bases.first().map_or(0, |b| b.terms.planted_residual.len());
+        out.gradients.resize(n, Vec::new());
+        out.zmp_gradients.resize(n, Vec::new());
+        out.planted_gradients.resize(n, Vec::new());
+        for i in 0..n {
+            out.gradients[i].clear();
+            out.gradients[i].resize(nv, 0.0);
+            out.zmp_gradients[i].clear();
+            out.zmp_gradients[i].resize(nv, 0.0);
+            out.planted_gradients[i].resize(n_residual, Vec::new());
+            for row in out.planted_gradients[i].iter_mut() {
+                row.clear();
+                row.resize(nv, 0.0);
+            }
+        }
+        let workers = rayon::current_num_threads().clamp(1, n);
+        let mut pool = std::mem::take(&mut scratch.helpers);
+        while pool.len() + 1 < workers {
+            pool.push(SampleWorkspace::new(&self.body));
+        }
+        let chunk = n.div_ceil(workers);
+        let result = {
+            let mut scratches: Vec<&mut SampleWorkspace> = Vec::with_capacity(workers);
+            scratches.push(scratch);
+            scratches.extend(pool.iter_mut().take(workers - 1));
+            out.gradients
+                .par_chunks_mut(chunk)
+                .zip(out.zmp_gradients.par_chunks_mut(chunk))
+                .zip(out.planted_gradients.par_chunks_mut(chunk))
+                .zip(out.bases.par_chunks(chunk))
+                .zip(scratches.into_par_iter())
+                .enumerate()
+                .try_for_each(|(c, ((((g, gz), gp), bases), scratch))| {
+                    for (k, base) in bases.iter().enumerate() {
+                        self.sample_gradient(base, scratch, t_f, &mut g[k], &mut gz[k], &mut gp[k])
+                            .map_err(|e| format!("sample {} (u = {:.3}) gradient: {e}", c * chunk + k, base.u))?;
+                    }
+                    Ok::<(), String>(())
+                })
+        };
+        scratch.helpers = pool;
+        result
+    }
+
+    fn delta_k(&self, base_sample: &SampleBase, scratch: &SampleWorkspace, muscles: bool) -> f64 {
+        let sol = &base_sample.solution;
+        let (base, pert) = (&base_sample.terms, &scratch.terms);
         let mut d = pert.other - base.other;
         for (row, ms) in self.body.pattern.muscles_of_dof.iter().enumerate() {
             let mut dtau = pert.tau_rows[row] - base.tau_rows[row];
             if muscles {
                 for (k, &m) in ms.iter().enumerate() {
-                    dtau -= (pert.arms[row][k] - base.arms[row][k]) * ws.forces[m];
+                    dtau -= (pert.arms[row][k] - base.arms[row][k]) * base_sample.forces[m];
                 }
             }
             d -= sol.dual_torque[row] * dtau;
         }
         if muscles {
-            for m in 0..ws.f0.len() {
-                let dlo = scratch.limits.min[m] - ws.limits.min[m];
-                let dhi = scratch.limits.max[m] - ws.limits.max[m];
-                d += (sol.dual_lower[m] * dlo - sol.dual_upper[m] * dhi) / ws.f0[m];
+            for m in 0..scratch.f0.len() {
+                let dlo = scratch.limits.min[m] - base_sample.min[m];
+                let dhi = scratch.limits.max[m] - base_sample.max[m];
+                d += (sol.dual_lower[m] * dlo - sol.dual_upper[m] * dhi) / scratch.f0[m];
             }
         }
         d
@@ -303,65 +380,53 @@ impl FeasibilityProblem {
     #[allow(clippy::too_many_arguments)]
     fn sample_gradient(
         &self,
-        ws: &SampleWorkspace,
+        base: &SampleBase,
         scratch: &mut SampleWorkspace,
-        motion: &SplineMotion,
-        u: f64,
-        (q, qd, qdd): (&[f64], &[f64], &[f64]),
-        stance: crate::contact::Stance,
-        dt: Option<f64>,
-        planted: &PlantedFeet,
+        t_f: f64,
         g: &mut [f64],
         gz: &mut [f64],
         gp: &mut [Vec<f64>],
     ) -> Result<(), String> {
         let body = &self.body;
-        scratch
-            .limits
-            .previous_fiber_length
-            .copy_from_slice(&ws.limits.previous_fiber_length);
-        scratch.limits.has_previous = ws.limits.has_previous;
-        scratch
-            .limits
-            .fiber_length_at_min
-            .copy_from_slice(&ws.limits.fiber_length_at_min);
-        scratch
-            .limits
-            .fiber_length_at_max
-            .copy_from_slice(&ws.limits.fiber_length_at_max);
+        let (q, qd, qdd) = (&base.q[..], &base.qd[..], &base.qdd[..]);
+        let (u, stance, dt) = (base.u, base.stance, base.dt);
+        let planted = &self.planted[base.phase];
+        scratch.limits.previous_fiber_length.copy_from_slice(&base.previous);
+        scratch.limits.has_previous = base.has_previous;
+        scratch.limits.fiber_length_at_min.copy_from_slice(&base.fiber_min);
+        scratch.limits.fiber_length_at_max.copy_from_slice(&base.fiber_max);
         scratch.limits.warm_start = true;
-        scratch.terms.arms.clone_from(&ws.terms.arms);
+        scratch.terms.arms.clone_from(&base.terms.arms);
         let at = self.basis.evaluate(u);
         let m = self.control_points;
-        let t_f = motion.t_f;
         let (mut qp, mut qdp, mut qddp) = (q.to_vec(), qd.to_vec(), qdd.to_vec());
         let mut dk_dt_f = 0.0;
         let mut dz_dt_f = 0.0;
-        let z0 = ws.terms.zmp_distance;
+        let z0 = base.terms.zmp_distance;
         for (d, &c) in self.dofs.iter().enumerate() {
             // q direction: everything changes.
             qp[c] = q[c] + STEP;
             prepare_dynamics(body, scratch, &qp, qd, qdd, stance, planted);
             prepare_muscles(body, scratch, &qp, dt)?;
-            let gq = self.delta_k(ws, scratch, true) / STEP;
+            let gq = self.delta_k(base, scratch, true) / STEP;
             let zq = (scratch.terms.zmp_distance - z0) / STEP;
             // Foot positions depend on q only.
             for a in 0..4 {
                 let j = d * m + at.first + a;
                 for (r, row) in gp.iter_mut().enumerate() {
-                    row[j] = (scratch.terms.planted_residual[r] - ws.terms.planted_residual[r]) / STEP * at.value[a];
+                    row[j] = (scratch.terms.planted_residual[r] - base.terms.planted_residual[r]) / STEP * at.value[a];
                 }
             }
             qp[c] = q[c];
             // q̇ and q̈ directions: only the dynamics.
             qdp[c] = qd[c] + STEP;
             prepare_dynamics(body, scratch, q, &qdp, qdd, stance, planted);
-            let gqd = self.delta_k(ws, scratch, false) / STEP;
+            let gqd = self.delta_k(base, scratch, false) / STEP;
             let zqd = (scratch.terms.zmp_distance - z0) / STEP;
             qdp[c] = qd[c];
             qddp[c] = qdd[c] + STEP;
             prepare_dynamics(body, scratch, q, qd, &qddp, stance, planted);
-            let gqdd = self.delta_k(ws, scratch, false) / STEP;
+            let gqdd = self.delta_k(base, scratch, false) / STEP;
             let zqdd = (scratch.terms.zmp_distance - z0) / STEP;
             qddp[c] = qdd[c];
             for a in 0..4 {
@@ -376,7 +441,7 @@ impl FeasibilityProblem {
         if let Some(dt) = dt {
             prepare_dynamics(body, scratch, q, qd, qdd, stance, planted);
             prepare_muscles(body, scratch, q, Some(dt * (1.0 + STEP)))?;
-            let gdt = self.delta_k(ws, scratch, true) / (dt * STEP);
+            let gdt = self.delta_k(base, scratch, true) / (dt * STEP);
             dk_dt_f += gdt * dt / t_f;
         }
         g[self.n_variables() - 1] = dk_dt_f;

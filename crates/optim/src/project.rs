@@ -175,14 +175,24 @@ impl Default for SolverSettings {
     }
 }
 
-/// The report of a repair (or, later, an optimization): also the `--report` file.
+/// The report of a repair or an optimization: also the `--report` file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunReport {
-    /// The command: `"repair"`.
+    /// The command: `"repair"` or `"optimize"`.
     pub command: String,
     /// The objective optimized (`None`, written as null, for a repair).
     pub objective: Option<String>,
+    /// J of the optimization's start motion (`sinew optimize`; absent for a repair).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial_objective: Option<f64>,
+    /// J of the result (`sinew optimize`; absent for a repair).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub final_objective: Option<f64>,
+    /// Iterations of the feasibility repair `sinew optimize` ran first, when the input motion
+    /// was not feasible (absent otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub repair_iterations: Option<u64>,
     /// Whether max K ≤ ε at the end.
     pub feasible: bool,
     /// max K of the input motion (N²·m²).
@@ -211,6 +221,9 @@ impl RunReport {
         Self {
             command: "repair".into(),
             objective: None,
+            initial_objective: None,
+            final_objective: None,
+            repair_iterations: None,
             feasible: result.feasible,
             initial_max_k: result.initial_max_k,
             final_max_k: result.final_max_k,
@@ -235,6 +248,8 @@ impl RunReport {
         ]
         .iter()
         .chain(&self.per_sample_k)
+        .chain(self.initial_objective.iter())
+        .chain(self.final_objective.iter())
         .all(|v| v.is_finite());
         if !finite {
             return Err("the report has a non-finite value".into());
@@ -745,6 +760,8 @@ impl Project {
             let finite = [r.initial_max_k, r.final_max_k, r.epsilon, r.wall_seconds, r.t_f]
                 .iter()
                 .chain(&r.per_sample_k)
+                .chain(r.initial_objective.iter())
+                .chain(r.final_objective.iter())
                 .all(|v| v.is_finite());
             if !finite {
                 return Err(invalid("results", "a value is not a finite number"));

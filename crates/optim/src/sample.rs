@@ -201,6 +201,8 @@ pub struct SampleWorkspace {
     polygon: SupportPolygon,
     foot: SupportPolygon,
     loads: Vec<ExternalForce>,
+    /// Extra workspaces for the other threads of the parallel gradients.
+    pub(crate) helpers: Vec<SampleWorkspace>,
 }
 
 impl SampleWorkspace {
@@ -229,6 +231,7 @@ impl SampleWorkspace {
             polygon: SupportPolygon::with_capacity(16),
             foot: SupportPolygon::with_capacity(8),
             loads: Vec::with_capacity(2),
+            helpers: Vec::new(),
         }
     }
 }

@@ -5,9 +5,10 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-use argmin::core::{Executor, State, TerminationReason};
+use argmin::core::observers::{Observe, ObserverMode};
+use argmin::core::{Error as ArgminError, Executor, KV, State, TerminationReason};
 
-use crate::constrained_sqp::{ConstrainedProblem, ConstrainedSqp};
+use crate::constrained_sqp::{ConstrainedProblem, ConstrainedSqp, ConstrainedState};
 use crate::feasibility::{Evaluation, FeasibilityProblem};
 use crate::motion::SplineMotion;
 use crate::objective::Objective;
@@ -163,6 +164,43 @@ pub struct OptimizeResult {
     pub wall_seconds: f64,
 }
 
+/// One iterate of a spacetime optimization, as reported to the progress callback.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OptimizeProgress {
+    /// Iteration number.
+    pub iteration: u64,
+    /// J at the iterate (the objective's own units).
+    pub objective: f64,
+    /// Whether the iterate meets every constraint (each Kᵢ ≤ ε, the ZMP and planted-foot
+    /// bounds), as the solver's merit function sees it.
+    pub within_epsilon: bool,
+    /// The iterate x.
+    pub x: Vec<f64>,
+}
+
+/// Passes each iterate to a callback. The solver reports the scaled J of accepted steps; a
+/// rejected step keeps x, hence J.
+struct SpacetimeObserver<F: FnMut(&OptimizeProgress)> {
+    callback: F,
+    j_scale: f64,
+    scaled_objective: f64,
+}
+
+impl<F: FnMut(&OptimizeProgress)> Observe<ConstrainedState> for SpacetimeObserver<F> {
+    fn observe_iter(&mut self, state: &ConstrainedState, kv: &KV) -> Result<(), ArgminError> {
+        if let Some(j) = kv.get("objective").and_then(|v| v.get_float()) {
+            self.scaled_objective = j;
+        }
+        (self.callback)(&OptimizeProgress {
+            iteration: state.get_iter(),
+            objective: self.scaled_objective * self.j_scale,
+            within_epsilon: state.get_cost() <= self.scaled_objective,
+            x: state.get_param().cloned().unwrap_or_default(),
+        });
+        Ok(())
+    }
+}
+
 /// Optimizes `objective` from `motion` (normally a repaired, feasible motion) keeping Kᵢ ≤ ε.
 pub fn optimize(
     problem: &FeasibilityProblem,
@@ -171,6 +209,19 @@ pub fn optimize(
     epsilon: f64,
     max_iterations: u64,
     cancel: Arc<AtomicBool>,
+) -> Result<OptimizeResult, String> {
+    optimize_with_progress(problem, motion, objective, epsilon, max_iterations, cancel, |_| {})
+}
+
+/// [`optimize`], passing every iterate to `on_iterate` (progress bars, logs).
+pub fn optimize_with_progress<F: FnMut(&OptimizeProgress) + 'static>(
+    problem: &FeasibilityProblem,
+    motion: &SplineMotion,
+    objective: &Objective,
+    epsilon: f64,
+    max_iterations: u64,
+    cancel: Arc<AtomicBool>,
+    on_iterate: F,
 ) -> Result<OptimizeResult, String> {
     let start = Instant::now();
     let mut ws = SampleWorkspace::new(&problem.body);
@@ -189,8 +240,14 @@ pub fn optimize(
         epsilon,
     };
     let solver = ConstrainedSqp::new(0.1, 10.0, cancel);
+    let observer = SpacetimeObserver {
+        callback: on_iterate,
+        j_scale,
+        scaled_objective: initial_objective / j_scale,
+    };
     let result = Executor::new(sp, solver)
         .configure(|s| s.param(motion.to_vector()).max_iters(max_iterations))
+        .add_observer(observer, ObserverMode::Always)
         .run()
         .map_err(|e| format!("spacetime optimization failed: {e}"))?;
     let state = result.state();

@@ -72,3 +72,41 @@ fn sample_gradients_match_finite_differences() {
     assert!(checked > 20, "{checked}");
     eprintln!("{checked} gradient entries checked; worst error {worst:.2e} of the largest entry");
 }
+
+#[test]
+fn gradients_are_bit_identical_whatever_the_thread_count() {
+    let model = default_model();
+    let motion = kick_motion(&model).unwrap();
+    let body = BodySetup::new(model.clone(), MuscleEdits::for_model(&model)).unwrap();
+    let problem = FeasibilityProblem::new(body, kick_dofs(&model), &motion, kick_schedule(), 7, (0.3, 3.0)).unwrap();
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let mut ws = SampleWorkspace::new(&problem.body);
+            let mut scratch = SampleWorkspace::new(&problem.body);
+            let mut eval = Evaluation::default();
+            problem
+                .evaluate(&motion, &mut ws, &mut scratch, true, &mut eval)
+                .unwrap();
+            // Twice through the same workspaces: reuse changes nothing either.
+            problem
+                .evaluate(&motion, &mut ws, &mut scratch, true, &mut eval)
+                .unwrap();
+            (
+                eval.samples.iter().map(|s| s.k.to_bits()).collect::<Vec<_>>(),
+                eval.gradients.clone(),
+            )
+        })
+    };
+    let (k1, g1) = run(1);
+    for threads in [2, 3] {
+        let (k, g) = run(threads);
+        assert_eq!(k1, k, "K with {threads} threads");
+        for (a, b) in g1.iter().zip(&g) {
+            assert!(
+                a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()),
+                "gradients with {threads} threads"
+            );
+        }
+    }
+}

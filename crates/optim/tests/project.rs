@@ -140,6 +140,9 @@ fn round_trip_is_exact_bit_for_bit() {
     project.results = Some(RunReport {
         command: "repair".into(),
         objective: None,
+        initial_objective: None,
+        final_objective: None,
+        repair_iterations: None,
         feasible: false,
         initial_max_k: 12345.678901234567,
         final_max_k: 0.1 + 0.7,

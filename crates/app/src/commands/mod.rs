@@ -5,6 +5,7 @@ mod analyze_muscles;
 mod inverse_dynamics;
 mod model_convert;
 mod model_info;
+mod optimize;
 mod repair;
 mod static_optimization;
 
@@ -13,6 +14,7 @@ use std::path::PathBuf;
 use clap::{Subcommand, ValueEnum};
 
 pub use inverse_dynamics::{IdArgs, run as run_id};
+pub use optimize::{OptimizeArgs, run as run_optimize};
 pub use repair::{RepairArgs, run as run_repair};
 pub use static_optimization::{SoArgs, run as run_so};
 
