@@ -9,10 +9,10 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use crate::quasi_newton::BlockBfgs;
 use argmin::core::{Error as ArgminError, IterState, KV, Problem, Solver, State, TerminationReason, TerminationStatus};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
-use nalgebra::{DMatrix, DVector};
 
 /// A constrained problem: an objective and the constraint functions Kᵢ.
 pub trait ConstrainedProblem {
@@ -34,6 +34,10 @@ pub trait ConstrainedProblem {
         k: &mut Vec<f64>,
         g: &mut Vec<Vec<f64>>,
     ) -> Result<f64, String>;
+    /// Independent blocks of variables for a partitioned quasi-Newton Hessian (`None`: dense).
+    fn hessian_blocks(&self) -> Option<Vec<Vec<usize>>> {
+        None
+    }
 }
 
 /// The state: x and the merit.
@@ -44,7 +48,7 @@ pub struct ConstrainedSqp {
     cancel: Arc<AtomicBool>,
     penalty: f64,
     trust: f64,
-    hessian: DMatrix<f64>,
+    hessian: BlockBfgs,
     j: f64,
     gj: Vec<f64>,
     k: Vec<f64>,
@@ -65,7 +69,7 @@ impl ConstrainedSqp {
             cancel,
             penalty,
             trust,
-            hessian: DMatrix::zeros(0, 0),
+            hessian: BlockBfgs::new(0, None),
             j: 0.0,
             gj: Vec::new(),
             k: Vec::new(),
@@ -93,7 +97,7 @@ struct Step {
 
 #[allow(clippy::too_many_arguments)]
 fn solve_step(
-    h: &DMatrix<f64>,
+    h: &BlockBfgs,
     gj: &[f64],
     k: &[f64],
     g: &[Vec<f64>],
@@ -107,19 +111,7 @@ fn solve_step(
     let n = x.len();
     let ns = k.len();
     let nvar = n + 1; // d, σ
-    let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
-    for j in 0..n {
-        for i in 0..=j {
-            let v = 0.5 * (h[(i, j)] + h[(j, i)]);
-            if v != 0.0 {
-                rowval.push(i);
-                nzval.push(v);
-            }
-        }
-        colptr.push(rowval.len());
-    }
-    colptr.push(rowval.len());
-    let p = CscMatrix::new(nvar, nvar, colptr, rowval, nzval);
+    let p = h.upper_triangle(1);
     let mut q = gj.to_vec();
     q.push(penalty);
     // Rows: ∇Kᵢᵀd − σ ≤ ε − Kᵢ; −σ ≤ 0; d ≤ min(u − x, Δ); −d ≤ min(x − l, Δ).
@@ -181,25 +173,6 @@ fn solve_step(
     })
 }
 
-fn damped_bfgs(h: &mut DMatrix<f64>, s: &[f64], y: &[f64]) {
-    let s = DVector::from_column_slice(s);
-    let mut y = DVector::from_column_slice(y);
-    let hs = &*h * &s;
-    let shs = s.dot(&hs);
-    if shs <= 1e-16 {
-        return;
-    }
-    let sy = s.dot(&y);
-    if sy < 0.2 * shs {
-        let theta = 0.8 * shs / (shs - sy);
-        y = &y * theta + &hs * (1.0 - theta);
-    }
-    let sy = s.dot(&y);
-    if sy > 1e-16 {
-        *h += &y * y.transpose() / sy - &hs * hs.transpose() / shs;
-    }
-}
-
 impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
     fn name(&self) -> &str {
         "Sinew constrained SQP"
@@ -225,7 +198,7 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
             .evaluate(&x, true, &mut self.gj, &mut self.k, &mut self.g)
             .map_err(ArgminError::msg)?;
         self.objective = self.j;
-        self.hessian = DMatrix::identity(x.len(), x.len());
+        self.hessian = BlockBfgs::new(x.len(), op.hessian_blocks());
         let merit = self.merit(self.j, &self.k, op.epsilon());
         Ok((state.param(x).cost(merit), None))
     }
@@ -300,7 +273,7 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
                 }
             }
         }
-        damped_bfgs(&mut self.hessian, &s, &y);
+        self.hessian.update(&s, &y);
         self.j = j_new;
         self.objective = j_new;
         std::mem::swap(&mut self.gj, &mut self.trial_gj);

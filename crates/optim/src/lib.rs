@@ -10,6 +10,7 @@ pub mod kick;
 pub mod motion;
 pub mod objective;
 pub mod project;
+pub mod quasi_newton;
 pub mod repair;
 pub mod sample;
 pub mod spacetime;

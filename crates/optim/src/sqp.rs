@@ -13,10 +13,10 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use crate::quasi_newton::BlockBfgs;
 use argmin::core::{Error as ArgminError, IterState, KV, Problem, Solver, State, TerminationReason, TerminationStatus};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
-use nalgebra::{DMatrix, DVector};
 
 /// A problem the minimax SQP can solve.
 pub trait MinimaxProblem {
@@ -28,6 +28,10 @@ pub trait MinimaxProblem {
     fn upper(&self) -> &[f64];
     /// The values Kᵢ(x) into `k`, and with `gradients` every ∇Kᵢ into `g`.
     fn evaluate(&mut self, x: &[f64], gradients: bool, k: &mut Vec<f64>, g: &mut Vec<Vec<f64>>) -> Result<(), String>;
+    /// Independent blocks of variables for a partitioned quasi-Newton Hessian (`None`: dense).
+    fn hessian_blocks(&self) -> Option<Vec<Vec<usize>>> {
+        None
+    }
 }
 
 /// The state argmin carries: x (`Vec<f64>`), cost Φ (`f64`).
@@ -61,7 +65,7 @@ impl Default for SqpSettings {
 pub struct MinimaxSqp {
     settings: SqpSettings,
     cancel: Arc<AtomicBool>,
-    hessian: DMatrix<f64>,
+    hessian: BlockBfgs,
     k: Vec<f64>,
     g: Vec<Vec<f64>>,
     k_trial: Vec<f64>,
@@ -77,7 +81,7 @@ impl MinimaxSqp {
         Self {
             settings,
             cancel,
-            hessian: DMatrix::zeros(0, 0),
+            hessian: BlockBfgs::new(0, None),
             k: Vec::new(),
             g: Vec::new(),
             k_trial: Vec::new(),
@@ -105,7 +109,7 @@ struct Step {
 }
 
 fn solve_step(
-    h: &DMatrix<f64>,
+    h: &BlockBfgs,
     k: &[f64],
     g: &[Vec<f64>],
     x: &[f64],
@@ -117,19 +121,7 @@ fn solve_step(
     let ns = k.len();
     let nvar = n + 1;
     // P: H's upper triangle (column-major), zero for γ.
-    let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
-    for j in 0..n {
-        for i in 0..=j {
-            let v = 0.5 * (h[(i, j)] + h[(j, i)]);
-            if v != 0.0 {
-                rowval.push(i);
-                nzval.push(v);
-            }
-        }
-        colptr.push(rowval.len());
-    }
-    colptr.push(rowval.len());
-    let p = CscMatrix::new(nvar, nvar, colptr, rowval, nzval);
+    let p = h.upper_triangle(1);
     let mut q = vec![0.0; nvar];
     q[n] = 1.0;
     // A: sample rows [∇Kᵢ, −1] ≤ −Kᵢ; then d ≤ min(upper − x, Δ); −d ≤ min(x − lower, Δ).
@@ -182,27 +174,6 @@ fn solve_step(
     })
 }
 
-/// BFGS with Powell's damping: keeps H positive definite.
-fn damped_bfgs(h: &mut DMatrix<f64>, s: &[f64], y: &[f64]) {
-    let s = DVector::from_column_slice(s);
-    let mut y = DVector::from_column_slice(y);
-    let hs = &*h * &s;
-    let shs = s.dot(&hs);
-    if shs <= 1e-16 {
-        return;
-    }
-    let sy = s.dot(&y);
-    if sy < 0.2 * shs {
-        let theta = 0.8 * shs / (shs - sy);
-        y = &y * theta + &hs * (1.0 - theta);
-    }
-    let sy = s.dot(&y);
-    if sy <= 1e-16 {
-        return;
-    }
-    *h += &y * y.transpose() / sy - &hs * hs.transpose() / shs;
-}
-
 impl<O: MinimaxProblem> Solver<O, SqpState> for MinimaxSqp {
     fn name(&self) -> &str {
         "Sinew minimax SQP"
@@ -230,7 +201,7 @@ impl<O: MinimaxProblem> Solver<O, SqpState> for MinimaxSqp {
             .collect();
         op.evaluate(&x, true, &mut self.k, &mut self.g)
             .map_err(ArgminError::msg)?;
-        self.hessian = DMatrix::identity(x.len(), x.len());
+        self.hessian = BlockBfgs::new(x.len(), op.hessian_blocks());
         let phi = max_of(&self.k);
         Ok((state.param(x).cost(phi), None))
     }
@@ -291,7 +262,7 @@ impl<O: MinimaxProblem> Solver<O, SqpState> for MinimaxSqp {
                 }
             }
         }
-        damped_bfgs(&mut self.hessian, &s, &y);
+        self.hessian.update(&s, &y);
         std::mem::swap(&mut self.k, &mut self.k_trial);
         std::mem::swap(&mut self.g, &mut self.g_trial);
         if alpha == 1.0 {
