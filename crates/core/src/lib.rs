@@ -2,6 +2,7 @@
 //! (OpenSim `.osim` models, `.mot`/`.sto` storage files, the project's own JSON model format).
 
 pub mod atomic_write;
+pub mod bvh;
 pub mod coordinate_table;
 pub mod default_model;
 pub mod error;
