@@ -142,29 +142,10 @@ fn fill_moment_arms(
     moment_arms: &[Vec<f64>],
     f0: &[f64],
 ) -> Result<(), ShareError> {
-    if moment_arms.len() != pattern.muscles_of_dof.len() {
-        return Err(ShareError::BadInput(format!(
-            "{} rows of moment arms for {} DOFs",
-            moment_arms.len(),
-            pattern.muscles_of_dof.len()
-        )));
-    }
+    check_moment_arms(pattern, moment_arms, f0)?;
     for (d, ms) in pattern.muscles_of_dof.iter().enumerate() {
-        if moment_arms[d].len() != ms.len() {
-            return Err(ShareError::BadInput(format!(
-                "DOF {d}: {} moment arms for {} muscles",
-                moment_arms[d].len(),
-                ms.len()
-            )));
-        }
         for (k, &m) in ms.iter().enumerate() {
-            let v = moment_arms[d][k] * f0[m];
-            if !v.is_finite() {
-                return Err(ShareError::BadInput(format!(
-                    "DOF {d}, muscle {m}: moment arm × F0 is not finite"
-                )));
-            }
-            a.matrix.nzval[a.slots[d][k]] = v;
+            a.matrix.nzval[a.slots[d][k]] = moment_arms[d][k] * f0[m];
         }
     }
     Ok(())
@@ -269,15 +250,134 @@ pub struct FeasibilitySolution {
     pub tau_ext_squared: f64,
 }
 
-/// The eqs 26–27 feasibility QP for one crossing pattern.
-pub struct Feasibility {
-    pattern: CrossingPattern,
+/// One independent part of the feasibility QP: a connected component of the muscle–DOF
+/// crossing graph (or, for [`Feasibility::new_single_block`], the whole pattern), solved as one
+/// Clarabel QP that is set up once and updated in place.
+struct FeasibilityBlock {
+    /// Global indices of the block's muscles (local muscle i is `muscles[i]`).
+    muscles: Vec<usize>,
+    /// Global indices of the block's DOFs (local DOF k is `dofs[k]`).
+    dofs: Vec<usize>,
     a: PatternMatrix,
     b: Vec<f64>,
     solver: Option<DefaultSolver<f64>>,
     p: CscMatrix<f64>,
     q: Vec<f64>,
     cones: Vec<SupportedConeT<f64>>,
+}
+
+impl FeasibilityBlock {
+    /// The QP over `muscles` × `dofs` of `pattern`; every muscle of those DOFs must be in
+    /// `muscles`.
+    fn new(pattern: &CrossingPattern, muscles: Vec<usize>, dofs: Vec<usize>, effort_weight: f64) -> Self {
+        let mut local = vec![usize::MAX; pattern.n_muscles];
+        for (i, &m) in muscles.iter().enumerate() {
+            local[m] = i;
+        }
+        // Same muscle order per DOF as the global pattern, so moment arm j of DOF dofs[k] is
+        // slot [k][j].
+        let local_pattern = CrossingPattern {
+            n_muscles: muscles.len(),
+            muscles_of_dof: dofs
+                .iter()
+                .map(|&d| pattern.muscles_of_dof[d].iter().map(|&m| local[m]).collect())
+                .collect(),
+        };
+        let (n, nd) = (muscles.len(), dofs.len());
+        let a = build_constraint_matrix(&local_pattern, true, true);
+        let mut diag = vec![2.0 * effort_weight; n];
+        diag.extend(std::iter::repeat_n(2.0, nd));
+        Self {
+            muscles,
+            dofs,
+            a,
+            b: vec![0.0; nd + 2 * n],
+            solver: None,
+            p: diagonal(&diag),
+            q: vec![0.0; n + nd],
+            cones: vec![SupportedConeT::ZeroConeT(nd), SupportedConeT::NonnegativeConeT(2 * n)],
+        }
+    }
+
+    /// Solves the block on validated global inputs (the solution stays in the solver until
+    /// [`Self::scatter`]).
+    fn solve(
+        &mut self,
+        pattern: &CrossingPattern,
+        tau: &[f64],
+        moment_arms: &[Vec<f64>],
+        f0: &[f64],
+        f_min: &[f64],
+        f_max: &[f64],
+    ) -> Result<(), ShareError> {
+        let (n, nd) = (self.muscles.len(), self.dofs.len());
+        for (k, &d) in self.dofs.iter().enumerate() {
+            for (j, &m) in pattern.muscles_of_dof[d].iter().enumerate() {
+                self.a.matrix.nzval[self.a.slots[k][j]] = moment_arms[d][j] * f0[m];
+            }
+            self.b[k] = tau[d];
+        }
+        for (i, &m) in self.muscles.iter().enumerate() {
+            self.b[nd + i] = -f_min[m] / f0[m];
+            self.b[nd + n + i] = f_max[m] / f0[m];
+        }
+        let solver = match self.solver.as_mut() {
+            Some(s) => {
+                s.update_A(&self.a.matrix.nzval)
+                    .map_err(|e| ShareError::Solver(e.to_string()))?;
+                s.update_b(&self.b).map_err(|e| ShareError::Solver(e.to_string()))?;
+                s
+            }
+            None => {
+                let s = DefaultSolver::new(&self.p, &self.q, &self.a.matrix, &self.b, &self.cones, settings())
+                    .map_err(|e| ShareError::Solver(e.to_string()))?;
+                self.solver.insert(s)
+            }
+        };
+        solver.solve();
+        match status_error(solver.solution.status) {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    /// Writes the last solution's part into `out` (pattern order); returns its objective.
+    fn scatter(&self, f0: &[f64], out: &mut FeasibilitySolution) -> f64 {
+        let (n, nd) = (self.muscles.len(), self.dofs.len());
+        let solution = &self.solver.as_ref().expect("solved before scattering").solution;
+        let (x, z) = (&solution.x, &solution.z);
+        for (i, &m) in self.muscles.iter().enumerate() {
+            out.forces[m] = x[i] * f0[m];
+            out.x[m] = x[i];
+            out.dual_lower[m] = z[nd + i];
+            out.dual_upper[m] = z[nd + n + i];
+        }
+        for (k, &d) in self.dofs.iter().enumerate() {
+            out.dual_torque[d] = z[k];
+            out.tau_ext[d] = x[n + k];
+        }
+        solution.obj_val
+    }
+}
+
+/// The eqs 26–27 feasibility QP for one crossing pattern.
+///
+/// The QP separates into independent QPs, one per connected component of the muscle–DOF
+/// crossing graph (for the default model: right leg, left leg), each solved by its own Clarabel
+/// solver. Muscles that cross no DOF of the pattern form no block: they solve
+/// `min w x²  s.t.  lo ≤ x ≤ hi` in closed form, x* = clamp(0, lo, hi), with the bound
+/// multiplier equal to the gradient 2 w x* at the active bound. A DOF that no muscle crosses
+/// has τ_ext = τ and torque multiplier −2τ. Results are reported in the pattern's order and
+/// the objective is the sum over the parts.
+pub struct Feasibility {
+    pattern: CrossingPattern,
+    blocks: Vec<FeasibilityBlock>,
+    /// Muscles in no block (they cross no DOF of the pattern).
+    idle: Vec<usize>,
+    /// DOFs in no block (no muscle crosses them).
+    uncrossed: Vec<usize>,
+    /// The weight the QPs were set up with.
+    weight: f64,
     /// Weight of the effort term Σ x² that makes the forces unique.
     pub effort_weight: f64,
     /// The last solution.
@@ -285,20 +385,98 @@ pub struct Feasibility {
 }
 
 impl Feasibility {
-    /// A feasibility QP for this pattern with effort weight `effort_weight` (e.g. 1e-6).
+    /// A feasibility QP for this pattern with effort weight `effort_weight` (e.g. 1e-6), one
+    /// Clarabel QP per connected component of the crossing graph.
     pub fn new(pattern: CrossingPattern, effort_weight: f64) -> Self {
         let n = pattern.n_muscles;
+        // Connected components of the bipartite muscle–DOF graph (union–find over muscles).
+        let mut parent: Vec<usize> = (0..n).collect();
+        fn find(parent: &mut [usize], mut i: usize) -> usize {
+            while parent[i] != i {
+                parent[i] = parent[parent[i]];
+                i = parent[i];
+            }
+            i
+        }
+        let mut crosses = vec![false; n];
+        for ms in &pattern.muscles_of_dof {
+            for &m in ms {
+                crosses[m] = true;
+            }
+            if let Some((&first, rest)) = ms.split_first() {
+                for &m in rest {
+                    let (a, b) = (find(&mut parent, first), find(&mut parent, m));
+                    if a != b {
+                        parent[a.max(b)] = a.min(b);
+                    }
+                }
+            }
+        }
+        let idle: Vec<usize> = (0..n).filter(|&m| !crosses[m]).collect();
+        let mut roots: Vec<usize> = Vec::new();
+        let mut block_muscles: Vec<Vec<usize>> = Vec::new();
+        let mut block_dofs: Vec<Vec<usize>> = Vec::new();
+        for m in (0..n).filter(|&m| crosses[m]) {
+            let r = find(&mut parent, m);
+            let k = match roots.iter().position(|&x| x == r) {
+                Some(k) => k,
+                None => {
+                    roots.push(r);
+                    block_muscles.push(Vec::new());
+                    block_dofs.push(Vec::new());
+                    roots.len() - 1
+                }
+            };
+            block_muscles[k].push(m);
+        }
+        let mut uncrossed = Vec::new();
+        for (d, ms) in pattern.muscles_of_dof.iter().enumerate() {
+            match ms.first() {
+                Some(&m) => {
+                    let r = find(&mut parent, m);
+                    let k = roots
+                        .iter()
+                        .position(|&x| x == r)
+                        .expect("a crossing muscle has a block");
+                    block_dofs[k].push(d);
+                }
+                None => uncrossed.push(d),
+            }
+        }
+        let blocks = block_muscles
+            .into_iter()
+            .zip(block_dofs)
+            .map(|(ms, ds)| FeasibilityBlock::new(&pattern, ms, ds, effort_weight))
+            .collect();
+        Self::with_blocks(pattern, blocks, idle, uncrossed, effort_weight)
+    }
+
+    /// The same QP solved as one Clarabel QP over all muscles and DOFs of the pattern (no block
+    /// decomposition): a reference for the blocked solver and for benchmarks.
+    pub fn new_single_block(pattern: CrossingPattern, effort_weight: f64) -> Self {
+        let all = FeasibilityBlock::new(
+            &pattern,
+            (0..pattern.n_muscles).collect(),
+            (0..pattern.muscles_of_dof.len()).collect(),
+            effort_weight,
+        );
+        Self::with_blocks(pattern, vec![all], Vec::new(), Vec::new(), effort_weight)
+    }
+
+    fn with_blocks(
+        pattern: CrossingPattern,
+        blocks: Vec<FeasibilityBlock>,
+        idle: Vec<usize>,
+        uncrossed: Vec<usize>,
+        effort_weight: f64,
+    ) -> Self {
+        let n = pattern.n_muscles;
         let nd = pattern.muscles_of_dof.len();
-        let a = build_constraint_matrix(&pattern, true, true);
-        let mut diag = vec![2.0 * effort_weight; n];
-        diag.extend(std::iter::repeat_n(2.0, nd));
         Self {
-            b: vec![0.0; nd + 2 * n],
-            a,
-            solver: None,
-            p: diagonal(&diag),
-            q: vec![0.0; n + nd],
-            cones: vec![SupportedConeT::ZeroConeT(nd), SupportedConeT::NonnegativeConeT(2 * n)],
+            blocks,
+            idle,
+            uncrossed,
+            weight: effort_weight,
             effort_weight,
             solution: FeasibilitySolution {
                 forces: vec![0.0; n],
@@ -312,6 +490,11 @@ impl Feasibility {
             },
             pattern,
         }
+    }
+
+    /// The independent QPs as (muscles, DOFs), pattern indices.
+    pub fn blocks(&self) -> impl Iterator<Item = (&[usize], &[usize])> {
+        self.blocks.iter().map(|b| (b.muscles.as_slice(), b.dofs.as_slice()))
     }
 
     /// Solves for torques `tau`, moment arms, F0 and the bounds [f^min, f^max] (N).
@@ -338,50 +521,69 @@ impl Feasibility {
                 f_min[m], f_max[m]
             )));
         }
-        fill_moment_arms(&mut self.a, &self.pattern, moment_arms, f0)?;
+        check_moment_arms(&self.pattern, moment_arms, f0)?;
         if let Some(d) = tau.iter().position(|t| !t.is_finite()) {
             return Err(ShareError::BadInput(format!("torque of DOF {d} is not finite")));
         }
-        self.b[..nd].copy_from_slice(tau);
-        for m in 0..n {
-            self.b[nd + m] = -f_min[m] / f0[m];
-            self.b[nd + n + m] = f_max[m] / f0[m];
+        for block in &mut self.blocks {
+            block.solve(&self.pattern, tau, moment_arms, f0, f_min, f_max)?;
         }
-        let solver = match self.solver.as_mut() {
-            Some(s) => {
-                s.update_A(&self.a.matrix.nzval)
-                    .map_err(|e| ShareError::Solver(e.to_string()))?;
-                s.update_b(&self.b).map_err(|e| ShareError::Solver(e.to_string()))?;
-                s
-            }
-            None => {
-                let s = DefaultSolver::new(&self.p, &self.q, &self.a.matrix, &self.b, &self.cones, settings())
-                    .map_err(|e| ShareError::Solver(e.to_string()))?;
-                self.solver.insert(s)
-            }
-        };
-        solver.solve();
-        if let Some(e) = status_error(solver.solution.status) {
-            return Err(e);
+        // Every block solved: only now is the last solution replaced.
+        let out = &mut self.solution;
+        let mut objective = 0.0;
+        for block in &self.blocks {
+            objective += block.scatter(f0, out);
         }
-        let x = &solver.solution.x;
-        let z = &solver.solution.z;
-        for m in 0..n {
-            self.solution.forces[m] = x[m] * f0[m];
-            self.solution.x[m] = x[m];
-            self.solution.dual_lower[m] = z[nd + m];
-            self.solution.dual_upper[m] = z[nd + n + m];
+        // Muscles in no block: min w x² on [lo, hi]; the multiplier of the active bound is the
+        // objective's slope there (KKT: 2 w x − z_lo + z_hi = 0).
+        let w = self.weight;
+        for &m in &self.idle {
+            let (lo, hi) = (f_min[m] / f0[m], f_max[m] / f0[m]);
+            let x = 0.0f64.max(lo).min(hi);
+            out.x[m] = x;
+            out.forces[m] = x * f0[m];
+            out.dual_lower[m] = (2.0 * w * x).max(0.0);
+            out.dual_upper[m] = (-2.0 * w * x).max(0.0);
+            objective += w * x * x;
         }
-        self.solution.dual_torque.copy_from_slice(&z[..nd]);
-        self.solution.objective = solver.solution.obj_val;
-        let mut sq = 0.0;
-        for d in 0..nd {
-            self.solution.tau_ext[d] = x[n + d];
-            sq += x[n + d] * x[n + d];
+        // DOFs no muscle crosses: τ_ext = τ (KKT: 2 τ_ext + z = 0).
+        for &d in &self.uncrossed {
+            out.tau_ext[d] = tau[d];
+            out.dual_torque[d] = -2.0 * tau[d];
+            objective += tau[d] * tau[d];
         }
-        self.solution.tau_ext_squared = sq;
+        out.objective = objective;
+        out.tau_ext_squared = out.tau_ext.iter().map(|t| t * t).sum();
         Ok(&self.solution)
     }
+}
+
+/// Checks the moment arms' shape and that `moment_arms[d][k] · F0` is finite.
+fn check_moment_arms(pattern: &CrossingPattern, moment_arms: &[Vec<f64>], f0: &[f64]) -> Result<(), ShareError> {
+    if moment_arms.len() != pattern.muscles_of_dof.len() {
+        return Err(ShareError::BadInput(format!(
+            "{} rows of moment arms for {} DOFs",
+            moment_arms.len(),
+            pattern.muscles_of_dof.len()
+        )));
+    }
+    for (d, ms) in pattern.muscles_of_dof.iter().enumerate() {
+        if moment_arms[d].len() != ms.len() {
+            return Err(ShareError::BadInput(format!(
+                "DOF {d}: {} moment arms for {} muscles",
+                moment_arms[d].len(),
+                ms.len()
+            )));
+        }
+        for (k, &m) in ms.iter().enumerate() {
+            if !(moment_arms[d][k] * f0[m]).is_finite() {
+                return Err(ShareError::BadInput(format!(
+                    "DOF {d}, muscle {m}: moment arm × F0 is not finite"
+                )));
+            }
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -516,5 +718,135 @@ mod envelope_tests {
             );
         }
         assert!(base.dual_upper[0] > 1.0, "muscle 0 is at its bound and binding");
+    }
+}
+
+#[cfg(test)]
+mod block_tests {
+    use super::*;
+
+    /// Two components ({0, 1} on DOFs 0, 2; {3, 4} on DOF 3), an idle muscle 2 and an uncrossed
+    /// DOF 1, with muscle 1 listed before muscle 0 on DOF 2.
+    fn pattern() -> CrossingPattern {
+        CrossingPattern {
+            n_muscles: 5,
+            muscles_of_dof: vec![vec![0, 1], vec![], vec![1, 0], vec![4, 3]],
+        }
+    }
+
+    const F0: [f64; 5] = [500.0, 800.0, 300.0, 600.0, 400.0];
+    const ARMS: [[f64; 2]; 4] = [[0.05, 0.02], [0.0, 0.0], [0.03, -0.04], [0.04, -0.02]];
+
+    fn arms(p: &CrossingPattern) -> Vec<Vec<f64>> {
+        p.muscles_of_dof
+            .iter()
+            .zip(ARMS)
+            .map(|(ms, a)| a[..ms.len()].to_vec())
+            .collect()
+    }
+
+    #[test]
+    fn the_components_are_found() {
+        let qp = Feasibility::new(pattern(), 1e-6);
+        let blocks: Vec<_> = qp.blocks().map(|(m, d)| (m.to_vec(), d.to_vec())).collect();
+        assert_eq!(blocks, vec![(vec![0, 1], vec![0, 2]), (vec![3, 4], vec![3])]);
+        assert_eq!(Feasibility::new_single_block(pattern(), 1e-6).blocks().count(), 1);
+    }
+
+    #[test]
+    fn blocks_match_the_single_qp() {
+        let p = pattern();
+        let arms = arms(&p);
+        // Idle muscle 2 has a positive lower bound: it sits there with a binding multiplier.
+        let lo = [10.0, 10.0, 30.0, 0.0, 5.0];
+        let hi = F0;
+        // A large effort weight pins x well (with w = 1e-6 a duality gap g of Clarabel's
+        // tolerance leaves x free by up to √(g/w); tests/feasibility_blocks.rs covers that case).
+        let mut blocked = Feasibility::new(p.clone(), 0.1);
+        let mut single = Feasibility::new_single_block(p, 0.1);
+        for tau in [[60.0, 3.0, 5.0, 10.0], [1.0, -2.0, -1.0, -30.0], [0.0; 4]] {
+            let a = blocked.solve(&tau, &arms, &F0, &lo, &hi).unwrap().clone();
+            let b = single.solve(&tau, &arms, &F0, &lo, &hi).unwrap().clone();
+            assert!(
+                (a.objective - b.objective).abs() <= 1e-9 * (1.0 + b.objective.abs()),
+                "{a:?} vs {b:?}"
+            );
+            assert!((a.tau_ext_squared - b.tau_ext_squared).abs() <= 1e-8 * (1.0 + b.tau_ext_squared));
+            let close =
+                |u: &[f64], v: &[f64], tol: f64| u.iter().zip(v).all(|(x, y)| (x - y).abs() <= tol * (1.0 + y.abs()));
+            // Forces to 1e-5 (1 + |f|) N (a muscle at its bound sits O(μ) inside it).
+            assert!(close(&a.forces, &b.forces, 1e-5), "{:?} vs {:?}", a.forces, b.forces);
+            assert!(
+                close(&a.tau_ext, &b.tau_ext, 1e-6),
+                "{:?} vs {:?}",
+                a.tau_ext,
+                b.tau_ext
+            );
+            assert!(
+                close(&a.dual_torque, &b.dual_torque, 1e-6),
+                "{:?} vs {:?}",
+                a.dual_torque,
+                b.dual_torque
+            );
+            assert!(
+                close(&a.dual_lower, &b.dual_lower, 1e-6),
+                "{:?} vs {:?}",
+                a.dual_lower,
+                b.dual_lower
+            );
+            assert!(
+                close(&a.dual_upper, &b.dual_upper, 1e-6),
+                "{:?} vs {:?}",
+                a.dual_upper,
+                b.dual_upper
+            );
+            assert_eq!(a.tau_ext[1], tau[1]);
+            assert_eq!(a.x[2], 0.1);
+        }
+    }
+
+    /// The closed-form parts obey the envelope theorem too.
+    #[test]
+    fn idle_and_uncrossed_duals_are_objective_sensitivities() {
+        let p = pattern();
+        let arms = arms(&p);
+        let tau = [20.0, 3.0, 5.0, 10.0];
+        let lo = [10.0, 10.0, 30.0, 0.0, 5.0];
+        let mut hi = F0;
+        let mut qp = Feasibility::new(p, 1e-6);
+        let base = qp.solve(&tau, &arms, &F0, &lo, &hi).unwrap().clone();
+        let h = 1e-4;
+        let mut t = tau;
+        t[1] += h;
+        let fd = (qp.solve(&t, &arms, &F0, &lo, &hi).unwrap().objective - base.objective) / h;
+        assert!(
+            (fd + base.dual_torque[1]).abs() < 1e-3,
+            "fd {fd} vs −z {}",
+            -base.dual_torque[1]
+        );
+        // Lower bound of idle muscle 2, in x units (b = −f^min/F0: the objective changes by z δlo).
+        let mut l = lo;
+        l[2] += h * F0[2];
+        let fd = (qp.solve(&tau, &arms, &F0, &l, &hi).unwrap().objective - base.objective) / h;
+        assert!(base.dual_lower[2] > 0.0 && base.dual_upper[2] == 0.0);
+        assert!(
+            (fd - base.dual_lower[2]).abs() < 1e-6,
+            "fd {fd} vs z {}",
+            base.dual_lower[2]
+        );
+        // A negative interval: the upper bound is active.
+        let (mut l, mut u) = (lo, hi);
+        l[2] = -0.5 * F0[2];
+        u[2] = -0.2 * F0[2];
+        let s = qp.solve(&tau, &arms, &F0, &l, &u).unwrap().clone();
+        assert_eq!(s.x[2], -0.2);
+        hi[2] = u[2] + h * F0[2];
+        let fd = (qp.solve(&tau, &arms, &F0, &l, &hi).unwrap().objective - s.objective) / h;
+        assert!(s.dual_upper[2] > 0.0 && s.dual_lower[2] == 0.0);
+        assert!(
+            (fd + s.dual_upper[2]).abs() < 1e-6,
+            "fd {fd} vs −z {}",
+            -s.dual_upper[2]
+        );
     }
 }
