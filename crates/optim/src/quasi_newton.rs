@@ -72,6 +72,19 @@ impl BlockBfgs {
         }
     }
 
+    /// H as a dense matrix.
+    pub fn dense(&self) -> DMatrix<f64> {
+        let mut h = DMatrix::zeros(self.n, self.n);
+        for (members, m) in self.blocks.iter().zip(&self.matrices) {
+            for (a, &i) in members.iter().enumerate() {
+                for (b, &j) in members.iter().enumerate() {
+                    h[(i, j)] = 0.5 * (m[(a, b)] + m[(b, a)]);
+                }
+            }
+        }
+        h
+    }
+
     /// H's upper triangle as a Clarabel matrix with `extra` trailing zero rows/columns (for the
     /// QP's auxiliary variables).
     pub fn upper_triangle(&self, extra: usize) -> CscMatrix<f64> {

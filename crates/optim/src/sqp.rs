@@ -17,6 +17,7 @@ use crate::quasi_newton::BlockBfgs;
 use argmin::core::{Error as ArgminError, IterState, KV, Problem, Solver, State, TerminationReason, TerminationStatus};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use nalgebra::{DMatrix, DVector};
 
 /// A problem the minimax SQP can solve.
 pub trait MinimaxProblem {
@@ -106,6 +107,90 @@ struct Step {
     d: Vec<f64>,
     gamma: f64,
     multipliers: Vec<f64>,
+}
+
+/// The step QP through its dual when no bound or trust-region row is active: with H = LLᵀ,
+/// `d = −H⁻¹Gᵀμ` and the multipliers solve `min ½μᵀ(GH⁻¹Gᵀ)μ − Kᵀμ, μ ≥ 0, Σμ = 1`, a QP in
+/// n_s variables instead of n. If the resulting d leaves the box, `None` (the caller solves the
+/// full QP). Same optimum as the full QP whenever it returns.
+fn solve_step_dual(
+    h: &BlockBfgs,
+    k: &[f64],
+    g: &[Vec<f64>],
+    x: &[f64],
+    lower: &[f64],
+    upper: &[f64],
+    trust: f64,
+) -> Option<Step> {
+    let n = x.len();
+    let ns = k.len();
+    let chol = h.dense().cholesky()?;
+    let mut gt = DMatrix::zeros(n, ns);
+    for (i, gi) in g.iter().enumerate() {
+        for j in 0..n {
+            gt[(j, i)] = gi[j];
+        }
+    }
+    let w = chol.solve(&gt); // H⁻¹ Gᵀ
+    let q = gt.transpose() * &w; // G H⁻¹ Gᵀ
+    let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
+    for c in 0..ns {
+        for r in 0..=c {
+            let v = 0.5 * (q[(r, c)] + q[(c, r)]);
+            if v != 0.0 {
+                rowval.push(r);
+                nzval.push(v);
+            }
+        }
+        colptr.push(rowval.len());
+    }
+    let p = CscMatrix::new(ns, ns, colptr, rowval, nzval);
+    let lin: Vec<f64> = k.iter().map(|v| -v).collect();
+    // Rows: Σμ = 1 (zero cone), −μ ≤ 0.
+    let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
+    for c in 0..ns {
+        rowval.push(0);
+        nzval.push(1.0);
+        rowval.push(1 + c);
+        nzval.push(-1.0);
+        colptr.push(rowval.len());
+    }
+    let a = CscMatrix::new(ns + 1, ns, colptr, rowval, nzval);
+    let mut b = vec![0.0; ns + 1];
+    b[0] = 1.0;
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(100)
+        .build()
+        .ok()?;
+    let cones = [SupportedConeT::ZeroConeT(1), SupportedConeT::NonnegativeConeT(ns)];
+    let mut solver = DefaultSolver::new(&p, &lin, &a, &b, &cones, settings).ok()?;
+    solver.solve();
+    if !matches!(
+        solver.solution.status,
+        SolverStatus::Solved | SolverStatus::AlmostSolved
+    ) {
+        return None;
+    }
+    let mu: Vec<f64> = solver.solution.x.iter().map(|v| v.max(0.0)).collect();
+    let mu_v = DVector::from_column_slice(&mu);
+    let d_v = -(&w * mu_v);
+    let d: Vec<f64> = d_v.iter().copied().collect();
+    for j in 0..n {
+        if d[j] > (upper[j] - x[j]).min(trust) + 1e-12 || -d[j] > (x[j] - lower[j]).min(trust) + 1e-12 {
+            return None;
+        }
+    }
+    let gamma = g
+        .iter()
+        .zip(k)
+        .map(|(gi, ki)| ki + gi.iter().zip(&d).map(|(a, b)| a * b).sum::<f64>())
+        .fold(f64::NEG_INFINITY, f64::max);
+    Some(Step {
+        d,
+        gamma,
+        multipliers: mu,
+    })
 }
 
 fn solve_step(
@@ -218,8 +303,12 @@ impl<O: MinimaxProblem> Solver<O, SqpState> for MinimaxSqp {
         let op = problem.problem.as_mut().ok_or_else(|| ArgminError::msg("no problem"))?;
         let x = state.take_param().ok_or_else(|| ArgminError::msg("no x"))?;
         let phi = max_of(&self.k);
-        let step = solve_step(&self.hessian, &self.k, &self.g, &x, op.lower(), op.upper(), self.trust)
-            .map_err(ArgminError::msg)?;
+        let dual = solve_step_dual(&self.hessian, &self.k, &self.g, &x, op.lower(), op.upper(), self.trust);
+        let step = match dual {
+            Some(step) => Ok(step),
+            None => solve_step(&self.hessian, &self.k, &self.g, &x, op.lower(), op.upper(), self.trust),
+        }
+        .map_err(ArgminError::msg)?;
         let predicted = step.gamma - phi;
         if predicted > -1e-14 * phi.abs().max(1e-300) {
             self.stop = Some(TerminationReason::SolverConverged);
@@ -368,5 +457,37 @@ mod tests {
             .run()
             .unwrap();
         assert!(res.state.get_iter() <= 1);
+    }
+
+    #[test]
+    fn the_dual_step_equals_the_full_step_qp_when_no_bound_is_active() {
+        // A random dense SPD H, 4 gradients in 6 variables, wide bounds.
+        let n = 6;
+        let mut h = BlockBfgs::new(n, None);
+        let mut seed = 3u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for _ in 0..5 {
+            let s: Vec<f64> = (0..n).map(|_| rnd()).collect();
+            let y: Vec<f64> = s.iter().map(|v| 2.0 * v + 0.3 * rnd()).collect();
+            h.update(&s, &y);
+        }
+        let k = vec![0.5, 0.8, 0.3, 0.6];
+        let g: Vec<Vec<f64>> = (0..4).map(|_| (0..n).map(|_| rnd()).collect()).collect();
+        let x = vec![0.0; n];
+        let (lower, upper) = (vec![-10.0; n], vec![10.0; n]);
+        let full = solve_step(&h, &k, &g, &x, &lower, &upper, 10.0).unwrap();
+        let dual = solve_step_dual(&h, &k, &g, &x, &lower, &upper, 10.0).expect("box inactive");
+        for (a, b) in full.d.iter().zip(&dual.d) {
+            assert!((a - b).abs() < 1e-6, "d: {a} vs {b}");
+        }
+        assert!((full.gamma - dual.gamma).abs() < 1e-7);
+        for (a, b) in full.multipliers.iter().zip(&dual.multipliers) {
+            assert!((a - b).abs() < 1e-6, "μ: {a} vs {b}");
+        }
+        // A tight trust region makes the dual step decline.
+        assert!(solve_step_dual(&h, &k, &g, &x, &lower, &upper, 1e-4).is_none());
     }
 }
