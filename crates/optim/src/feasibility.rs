@@ -404,11 +404,15 @@ impl FeasibilityProblem {
         let mut dz_dt_f = 0.0;
         let z0 = base.terms.zmp_distance;
         for (d, &c) in self.dofs.iter().enumerate() {
-            // q direction: everything changes.
+            // q direction: the dynamics change, and the muscles too if any muscle crosses the
+            // coordinate (the others move whole paths rigidly: lengths and arms stay).
             qp[c] = q[c] + STEP;
             prepare_dynamics(body, scratch, &qp, qd, qdd, stance, planted);
-            prepare_muscles(body, scratch, &qp, dt)?;
-            let gq = self.delta_k(base, scratch, true) / STEP;
+            let crossed = body.muscle_dofs.contains(&c);
+            if crossed {
+                prepare_muscles(body, scratch, &qp, dt)?;
+            }
+            let gq = self.delta_k(base, scratch, crossed) / STEP;
             let zq = (scratch.terms.zmp_distance - z0) / STEP;
             // Foot positions depend on q only.
             for a in 0..4 {
