@@ -40,6 +40,11 @@ enum Command {
     /// first when it is not yet feasible); writes the optimized project and a JSON report;
     /// exits with status 2, still writing both, when the result is infeasible.
     Optimize(commands::OptimizeArgs),
+    /// Import a motion (OpenSim .mot/.sto coordinates) as a new project: keyframes at evenly
+    /// spaced times, the spline fitted to them, t_f the motion's duration.
+    Import(commands::ImportArgs),
+    /// Export a project's motion as OpenSim coordinates (.mot/.sto), sampled at --fps.
+    Export(commands::ExportArgs),
 }
 
 fn main() -> ExitCode {
@@ -57,6 +62,8 @@ fn main() -> ExitCode {
             Ok(code) => return code,
             Err(message) => Err(message),
         },
+        Some(Command::Import(a)) => commands::run_import(a),
+        Some(Command::Export(a)) => commands::run_export(a),
         None => {
             eprintln!(
                 "sinew: the desktop app is not part of this build yet; the command-line tools are.\n\

@@ -8,6 +8,7 @@ pub mod feasibility;
 pub mod force_sharing;
 pub mod kick;
 pub mod motion;
+pub mod motion_io;
 pub mod objective;
 pub mod project;
 pub mod quasi_newton;

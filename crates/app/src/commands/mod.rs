@@ -2,6 +2,8 @@
 
 mod analyze_fiber;
 mod analyze_muscles;
+mod export;
+mod import;
 mod inverse_dynamics;
 mod model_convert;
 mod model_info;
@@ -13,6 +15,8 @@ use std::path::PathBuf;
 
 use clap::{Subcommand, ValueEnum};
 
+pub use export::{ExportArgs, run as run_export};
+pub use import::{ImportArgs, run as run_import};
 pub use inverse_dynamics::{IdArgs, run as run_id};
 pub use optimize::{OptimizeArgs, run as run_optimize};
 pub use repair::{RepairArgs, run as run_repair};
