@@ -400,7 +400,7 @@ impl<'a, 'input> Reader<'a, 'input> {
         model.couplers = self.read_constraints(model_node, &coordinate_index)?;
         let force_set = child(model_node, "ForceSet");
         for f in set_objects(force_set) {
-            if let Some(m) = self.read_force(f, &model, &body_index, &coordinate_index, &ground_name)? {
+            if let Some(m) = self.read_force(f, &body_index, &coordinate_index, &ground_name)? {
                 if model.muscle_index(&m.name).is_some() {
                     return Err(self.err(f, format!("muscle '{}' is defined twice", m.name)));
                 }
@@ -448,11 +448,8 @@ impl<'a, 'input> Reader<'a, 'input> {
                 format!("model component <{}> is not supported", first.tag_name().name()),
             ));
         }
-        if let Some(first) = set_objects(child(model_node, "ContactGeometrySet")).first() {
-            // Contact geometry without contact forces changes nothing; forces are rejected in
-            // the force set.
-            let _ = first;
-        }
+        // ContactGeometrySet is geometry only: without contact forces (rejected in the force
+        // set) it changes nothing, so it is skipped.
         Ok(())
     }
 
@@ -1008,7 +1005,6 @@ impl<'a, 'input> Reader<'a, 'input> {
     fn read_force(
         &self,
         f: Node<'a, 'input>,
-        model: &Model,
         bodies: &HashMap<&str, usize>,
         coords: &HashMap<String, usize>,
         ground: &str,
@@ -1101,7 +1097,7 @@ impl<'a, 'input> Reader<'a, 'input> {
         let points = set_objects(child(gp, "PathPointSet"));
         let mut path = Vec::with_capacity(points.len());
         for p in points {
-            path.push(self.read_path_point(p, &name, model, bodies, coords, ground)?);
+            path.push(self.read_path_point(p, &name, bodies, coords, ground)?);
         }
         if path.len() < 2 {
             return Err(self.err(
@@ -1128,7 +1124,6 @@ impl<'a, 'input> Reader<'a, 'input> {
         &self,
         p: Node<'a, 'input>,
         muscle: &str,
-        model: &Model,
         bodies: &HashMap<&str, usize>,
         coords: &HashMap<String, usize>,
         ground: &str,
@@ -1238,7 +1233,6 @@ impl<'a, 'input> Reader<'a, 'input> {
                 ));
             }
         };
-        let _ = model;
         Ok(PathPoint {
             name,
             body,

@@ -13,7 +13,6 @@ const GAIT2392: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/../../tests/data/opensim/gait2392_thelen2003muscle.osim"
 );
-const ASSET: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/models/sinew_default.json");
 
 const SEGMENTS: [&str; 17] = [
     "pelvis",
@@ -100,13 +99,6 @@ const BENT: [(&str, f64); 6] = [
     ("knee_angle_l", -0.8),
     ("hip_flexion_l", 0.5),
 ];
-
-#[test]
-#[ignore = "writes assets/models/sinew_default.json"]
-fn regenerate_default_model() {
-    let (_, body) = paper();
-    sinew_core::atomic_write::write_atomic(Path::new(ASSET), body.to_json_string().as_bytes()).expect("asset written");
-}
 
 #[test]
 fn has_the_seventeen_segments_parents_first() {

@@ -11,7 +11,7 @@
 use glam::DVec3;
 use sinew_core::Model;
 use sinew_core::kinematics::{KinematicsData, update_kinematics};
-use sinew_core::model::{MotionType, PathPoint, PathPointKind};
+use sinew_core::model::{PathPoint, PathPointKind};
 
 /// The most path points a muscle may have.
 pub const MAX_PATH_POINTS: usize = 64;
@@ -301,9 +301,4 @@ fn point_in_body(p: &PathPoint, q: &[f64], slope: &mut DVec3) -> (DVec3, bool) {
             (location, true)
         }
     }
-}
-
-/// True when a coordinate's values are angles.
-pub fn is_angle(model: &Model, c: usize) -> bool {
-    model.coordinates[c].motion_type == MotionType::Rotational
 }

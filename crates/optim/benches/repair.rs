@@ -10,6 +10,9 @@
 //! - `whole_repair/…`: the whole repair at the project's own n_s (20) and ε (1 N²·m²), setup
 //!   included.
 //!
+//! - `feasibility_qp/…`: the eqs 26–27 QP of one kick sample (the last of a 20-sample
+//!   evaluation), solved per leg block as Sinew does and as one QP over every muscle.
+//!
 //! Targets from the issue: one SQP iteration ≤ 33 ms, the whole kick repair ≤ 1 s.
 
 use std::hint::black_box;
@@ -21,10 +24,11 @@ use std::time::Duration;
 use argmin::core::{Problem, Solver, State};
 use criterion::{BatchSize, Criterion, SamplingMode, criterion_group, criterion_main};
 use sinew_optim::feasibility::{Evaluation, FeasibilityProblem};
+use sinew_optim::force_sharing::Feasibility;
 use sinew_optim::motion::SplineMotion;
 use sinew_optim::project::Project;
 use sinew_optim::repair::{RepairProblem, repair};
-use sinew_optim::sample::SampleWorkspace;
+use sinew_optim::sample::{EFFORT_WEIGHT, SampleWorkspace};
 use sinew_optim::sqp::{MinimaxSqp, SqpSettings, SqpState};
 
 fn kick_project() -> (Project, sinew_core::Model) {
@@ -129,5 +133,42 @@ fn bench_whole_repair(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_k, bench_sqp_iteration, bench_whole_repair);
+fn bench_feasibility_qp(c: &mut Criterion) {
+    let (_, problem, motion) = kick_problem(Some(20));
+    let mut ws = SampleWorkspace::new(&problem.body);
+    let mut scratch = SampleWorkspace::new(&problem.body);
+    let mut eval = Evaluation::default();
+    problem
+        .evaluate(&motion, &mut ws, &mut scratch, false, &mut eval)
+        .expect("K evaluates");
+    let pattern = problem.body.pattern.clone();
+    let mut group = c.benchmark_group("feasibility_qp");
+    for (name, mut qp) in [
+        ("per_leg_blocks", Feasibility::new(pattern.clone(), EFFORT_WEIGHT)),
+        (
+            "single_qp",
+            Feasibility::new_single_block(pattern.clone(), EFFORT_WEIGHT),
+        ),
+    ] {
+        group.bench_function(format!("{name} muscles={}", pattern.n_muscles), |b| {
+            b.iter(|| {
+                let t = &ws.terms;
+                black_box(
+                    qp.solve(&t.tau_rows, &t.arms, &ws.f0, &ws.limits.min, &ws.limits.max)
+                        .expect("QP solves")
+                        .objective,
+                )
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(
+    benches,
+    bench_k,
+    bench_sqp_iteration,
+    bench_whole_repair,
+    bench_feasibility_qp
+);
 criterion_main!(benches);

@@ -399,7 +399,12 @@ impl FeasibilityProblem {
         scratch.terms.arms.clone_from(&base.terms.arms);
         let at = self.basis.evaluate(u);
         let m = self.control_points;
-        let (mut qp, mut qdp, mut qddp) = (q.to_vec(), qd.to_vec(), qdd.to_vec());
+        // Taken from the workspace and put back at the end (after an error they are rebuilt).
+        let [mut qp, mut qdp, mut qddp] = std::mem::take(&mut scratch.perturbed);
+        for (buffer, values) in [(&mut qp, q), (&mut qdp, qd), (&mut qddp, qdd)] {
+            buffer.clear();
+            buffer.extend_from_slice(values);
+        }
         let mut dk_dt_f = 0.0;
         let mut dz_dt_f = 0.0;
         let z0 = base.terms.zmp_distance;
@@ -450,6 +455,7 @@ impl FeasibilityProblem {
         }
         g[self.n_variables() - 1] = dk_dt_f;
         gz[self.n_variables() - 1] = dz_dt_f;
+        scratch.perturbed = [qp, qdp, qddp];
         Ok(())
     }
 }

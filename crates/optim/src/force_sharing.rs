@@ -26,6 +26,76 @@ pub struct CrossingPattern {
     pub muscles_of_dof: Vec<Vec<usize>>,
 }
 
+/// The connected components of a crossing pattern's muscle–DOF graph.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Components {
+    /// Each component: its muscles and its DOFs (both ascending).
+    pub blocks: Vec<(Vec<usize>, Vec<usize>)>,
+    /// Muscles that cross no DOF of the pattern.
+    pub idle: Vec<usize>,
+    /// DOFs that no muscle crosses.
+    pub uncrossed: Vec<usize>,
+}
+
+impl CrossingPattern {
+    /// Independent sub-problems (e.g. one per leg), found by union–find over the muscles.
+    /// Muscle indices must be below `n_muscles`.
+    pub fn components(&self) -> Components {
+        let n = self.n_muscles;
+        let mut parent: Vec<usize> = (0..n).collect();
+        fn find(parent: &mut [usize], mut i: usize) -> usize {
+            while parent[i] != i {
+                parent[i] = parent[parent[i]];
+                i = parent[i];
+            }
+            i
+        }
+        let mut crosses = vec![false; n];
+        for ms in &self.muscles_of_dof {
+            for &m in ms {
+                crosses[m] = true;
+            }
+            if let Some((&first, rest)) = ms.split_first() {
+                for &m in rest {
+                    let (a, b) = (find(&mut parent, first), find(&mut parent, m));
+                    if a != b {
+                        parent[a.max(b)] = a.min(b);
+                    }
+                }
+            }
+        }
+        let idle = (0..n).filter(|&m| !crosses[m]).collect();
+        let mut roots: Vec<usize> = Vec::new();
+        let mut blocks: Vec<(Vec<usize>, Vec<usize>)> = Vec::new();
+        for m in (0..n).filter(|&m| crosses[m]) {
+            let r = find(&mut parent, m);
+            let k = roots.iter().position(|&x| x == r).unwrap_or_else(|| {
+                roots.push(r);
+                blocks.push((Vec::new(), Vec::new()));
+                roots.len() - 1
+            });
+            blocks[k].0.push(m);
+        }
+        let mut uncrossed = Vec::new();
+        for (d, ms) in self.muscles_of_dof.iter().enumerate() {
+            match ms.first() {
+                Some(&m) => {
+                    let r = find(&mut parent, m);
+                    if let Some(k) = roots.iter().position(|&x| x == r) {
+                        blocks[k].1.push(d);
+                    }
+                }
+                None => uncrossed.push(d),
+            }
+        }
+        Components {
+            blocks,
+            idle,
+            uncrossed,
+        }
+    }
+}
+
 /// Why a QP gave no answer.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ShareError {
@@ -388,64 +458,13 @@ impl Feasibility {
     /// A feasibility QP for this pattern with effort weight `effort_weight` (e.g. 1e-6), one
     /// Clarabel QP per connected component of the crossing graph.
     pub fn new(pattern: CrossingPattern, effort_weight: f64) -> Self {
-        let n = pattern.n_muscles;
-        // Connected components of the bipartite muscle–DOF graph (union–find over muscles).
-        let mut parent: Vec<usize> = (0..n).collect();
-        fn find(parent: &mut [usize], mut i: usize) -> usize {
-            while parent[i] != i {
-                parent[i] = parent[parent[i]];
-                i = parent[i];
-            }
-            i
-        }
-        let mut crosses = vec![false; n];
-        for ms in &pattern.muscles_of_dof {
-            for &m in ms {
-                crosses[m] = true;
-            }
-            if let Some((&first, rest)) = ms.split_first() {
-                for &m in rest {
-                    let (a, b) = (find(&mut parent, first), find(&mut parent, m));
-                    if a != b {
-                        parent[a.max(b)] = a.min(b);
-                    }
-                }
-            }
-        }
-        let idle: Vec<usize> = (0..n).filter(|&m| !crosses[m]).collect();
-        let mut roots: Vec<usize> = Vec::new();
-        let mut block_muscles: Vec<Vec<usize>> = Vec::new();
-        let mut block_dofs: Vec<Vec<usize>> = Vec::new();
-        for m in (0..n).filter(|&m| crosses[m]) {
-            let r = find(&mut parent, m);
-            let k = match roots.iter().position(|&x| x == r) {
-                Some(k) => k,
-                None => {
-                    roots.push(r);
-                    block_muscles.push(Vec::new());
-                    block_dofs.push(Vec::new());
-                    roots.len() - 1
-                }
-            };
-            block_muscles[k].push(m);
-        }
-        let mut uncrossed = Vec::new();
-        for (d, ms) in pattern.muscles_of_dof.iter().enumerate() {
-            match ms.first() {
-                Some(&m) => {
-                    let r = find(&mut parent, m);
-                    let k = roots
-                        .iter()
-                        .position(|&x| x == r)
-                        .expect("a crossing muscle has a block");
-                    block_dofs[k].push(d);
-                }
-                None => uncrossed.push(d),
-            }
-        }
-        let blocks = block_muscles
+        let Components {
+            blocks: parts,
+            idle,
+            uncrossed,
+        } = pattern.components();
+        let blocks = parts
             .into_iter()
-            .zip(block_dofs)
             .map(|(ms, ds)| FeasibilityBlock::new(&pattern, ms, ds, effort_weight))
             .collect();
         Self::with_blocks(pattern, blocks, idle, uncrossed, effort_weight)

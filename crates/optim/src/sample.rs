@@ -203,6 +203,8 @@ pub struct SampleWorkspace {
     loads: Vec<ExternalForce>,
     /// Extra workspaces for the other threads of the parallel gradients.
     pub(crate) helpers: Vec<SampleWorkspace>,
+    /// Perturbed copies of q, q̇, q̈ for the gradients (reused, never reallocated).
+    pub(crate) perturbed: [Vec<f64>; 3],
 }
 
 impl SampleWorkspace {
@@ -232,6 +234,7 @@ impl SampleWorkspace {
             foot: SupportPolygon::with_capacity(8),
             loads: Vec::with_capacity(2),
             helpers: Vec::new(),
+            perturbed: std::array::from_fn(|_| vec![0.0; setup.model.coordinates.len()]),
         }
     }
 }

@@ -36,6 +36,7 @@ use clarabel::solver::{
 use glam::DVec3;
 use sinew_dynamics::{DynamicsData, MultibodyModel};
 
+use crate::force_sharing::Components;
 pub use crate::force_sharing::CrossingPattern;
 
 /// Why static optimization could not be set up or run.
@@ -278,63 +279,13 @@ impl StaticOptimization {
                 return Err(SoError::BadInput(format!("DOF {d} lists a muscle twice")));
             }
         }
-        // Connected components of the bipartite muscle–DOF graph (union–find over muscles).
-        let mut parent: Vec<usize> = (0..n).collect();
-        fn find(parent: &mut [usize], mut i: usize) -> usize {
-            while parent[i] != i {
-                parent[i] = parent[parent[i]];
-                i = parent[i];
-            }
-            i
-        }
-        for ms in &pattern.muscles_of_dof {
-            if let Some((&first, rest)) = ms.split_first() {
-                for &m in rest {
-                    let (a, b) = (find(&mut parent, first), find(&mut parent, m));
-                    if a != b {
-                        parent[b.max(a)] = a.min(b);
-                    }
-                }
-            }
-        }
-        let mut roots: Vec<usize> = Vec::new();
-        let mut block_muscles: Vec<Vec<usize>> = Vec::new();
-        let mut block_dofs: Vec<Vec<usize>> = Vec::new();
-        let mut crosses = vec![false; n];
-        for ms in &pattern.muscles_of_dof {
-            for &m in ms {
-                crosses[m] = true;
-            }
-        }
-        let idle: Vec<usize> = (0..n).filter(|&m| !crosses[m]).collect();
-        for m in (0..n).filter(|&m| crosses[m]) {
-            let r = find(&mut parent, m);
-            let k = match roots.iter().position(|&x| x == r) {
-                Some(k) => k,
-                None => {
-                    roots.push(r);
-                    block_muscles.push(Vec::new());
-                    block_dofs.push(Vec::new());
-                    roots.len() - 1
-                }
-            };
-            block_muscles[k].push(m);
-        }
-        let mut uncrossed = Vec::new();
-        for (d, ms) in pattern.muscles_of_dof.iter().enumerate() {
-            match ms.first() {
-                Some(&m) => {
-                    let r = find(&mut parent, m);
-                    if let Some(k) = roots.iter().position(|&x| x == r) {
-                        block_dofs[k].push(d);
-                    }
-                }
-                None => uncrossed.push(d),
-            }
-        }
-        let blocks = block_muscles
+        let Components {
+            blocks: parts,
+            idle,
+            uncrossed,
+        } = pattern.components();
+        let blocks = parts
             .into_iter()
-            .zip(block_dofs)
             .map(|(ms, ds)| Block::new(&pattern, ms, ds, f0, options))
             .collect();
         let frame = SoFrame {

@@ -177,31 +177,3 @@ fn blocks_match_the_single_qp_on_the_kick() {
         "the kick has feasible and infeasible samples"
     );
 }
-
-/// Per-sample solve time, blocked vs one QP, on the kick's samples:
-/// `cargo test --release -p sinew-optim --test feasibility_blocks -- --ignored --nocapture`.
-#[test]
-#[ignore]
-fn time_the_feasibility_solve() {
-    let (pattern, inputs) = kick_inputs(20);
-    let rounds = 100;
-    for (name, mut qp) in [
-        ("one QP", Feasibility::new_single_block(pattern.clone(), EFFORT_WEIGHT)),
-        ("blocks", Feasibility::new(pattern.clone(), EFFORT_WEIGHT)),
-        ("one QP", Feasibility::new_single_block(pattern.clone(), EFFORT_WEIGHT)),
-        ("blocks", Feasibility::new(pattern.clone(), EFFORT_WEIGHT)),
-    ] {
-        let mut sink = 0.0;
-        for input in &inputs {
-            sink += solve(&mut qp, input).objective;
-        }
-        let t0 = std::time::Instant::now();
-        for _ in 0..rounds {
-            for (tau, arms, f0, lo, hi) in &inputs {
-                sink += qp.solve(tau, arms, f0, lo, hi).unwrap().objective;
-            }
-        }
-        let per = t0.elapsed().as_secs_f64() / (rounds * inputs.len()) as f64;
-        eprintln!("{name}: {:.1} µs per sample solve ({sink:.3e})", per * 1e6);
-    }
-}

@@ -72,18 +72,12 @@ fn kick_line(needle: &str) -> usize {
 }
 
 #[test]
-#[ignore = "writes assets/motions/kick.sinew.json"]
-fn regenerate_kick_asset() {
-    Project::kick().unwrap().save(Path::new(KICK_ASSET)).unwrap();
-}
-
-#[test]
 fn shipped_kick_is_up_to_date() {
     let fresh = Project::kick().unwrap();
     assert!(
         fresh.to_json_string().unwrap() == KICK_JSON,
         "assets/motions/kick.sinew.json is stale: run \
-         `cargo test -p sinew-optim --test project -- --ignored regenerate`"
+         `cargo run -p sinew-optim --example write_kick_project -- assets/motions/kick.sinew.json`"
     );
     let (loaded, model) = Project::load_with_model(Path::new(KICK_ASSET)).unwrap();
     assert_eq!(loaded, fresh);
