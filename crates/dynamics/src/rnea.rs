@@ -47,6 +47,18 @@ pub fn rnea<'d>(
     &data.tau
 }
 
+/// The backward pass of [`rnea`] again, with other external forces: after `rnea(model, data,
+/// q, v, a, _)` this gives exactly what `rnea(model, data, q, v, a, external)` would, without
+/// repeating the kinematics (the poses, velocities and accelerations in `data` are reused).
+pub fn rnea_with_external<'d>(
+    model: &MultibodyModel,
+    data: &'d mut DynamicsData,
+    external: &[ExternalForce],
+) -> &'d [f64] {
+    backward_pass(model, data, external);
+    &data.tau
+}
+
 /// Nonlinear effects `C(q, v) v − g(q)`: RNEA with zero acceleration and no external force.
 pub fn nonlinear_effects<'d>(model: &MultibodyModel, data: &'d mut DynamicsData, q: &[f64], v: &[f64]) -> &'d [f64] {
     let base = Motion::new(DVec3::ZERO, -model.gravity);

@@ -143,3 +143,27 @@ fn double_support_split_carries_the_whole_wrench() {
     let balance = balance_term(&wrench, &lp, com, false);
     assert!(balance > wrench.force.length());
 }
+
+/// Re-running only the backward pass with the foot loads gives exactly the generalized forces
+/// of a full RNEA with those loads (what the per-sample physics relies on).
+#[test]
+fn reapplying_the_loads_equals_a_full_rnea_with_them() {
+    let mut s = setup();
+    let n = s.tree.nv;
+    let mut q = s.model.default_coordinates();
+    for (i, v) in q.iter_mut().enumerate() {
+        *v += 0.05 * ((i as f64) * 0.7).sin();
+    }
+    let qd: Vec<f64> = (0..n).map(|i| 0.3 * ((i as f64) * 1.3).cos()).collect();
+    let qdd: Vec<f64> = (0..n).map(|i| 0.8 * ((i as f64) * 0.4).sin()).collect();
+    rnea(&s.tree, &mut s.data, &q, &qd, &qdd, &[]);
+    let w = ground_wrench(&s.tree, &s.data);
+    let (left, right) = (s.model.soles[0].body, s.model.soles[1].body);
+    let mut loads = Vec::new();
+    foot_loads(&w, left, right, Support::Both, (0.3, 0.7), &mut loads);
+    let reapplied = sinew_dynamics::rnea_with_external(&s.tree, &mut s.data, &loads).to_vec();
+    let full = rnea(&s.tree, &mut s.data, &q, &qd, &qdd, &loads).to_vec();
+    assert_eq!(reapplied, full);
+    // And the loads carry the whole wrench: the floating-base rows vanish.
+    assert!(full[..6].iter().all(|t| t.abs() < 1e-9), "{:?}", &full[..6]);
+}

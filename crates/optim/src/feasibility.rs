@@ -20,7 +20,7 @@ use crate::force_sharing::FeasibilitySolution;
 use crate::motion::SplineMotion;
 use crate::sample::{
     BodySetup, PlantedFeet, SampleResult, SampleTerms, SampleWorkspace, accept_sample, evaluate_sample,
-    prepare_dynamics, prepare_muscles,
+    prepare_dynamics, prepare_dynamics_rates, prepare_muscles,
 };
 
 /// Step of the one-sided differences of the cheap per-sample parts.
@@ -240,6 +240,39 @@ impl FeasibilityProblem {
         gradients: bool,
         out: &mut Evaluation,
     ) -> Result<(), String> {
+        self.evaluate_samples(motion, ws, gradients, out)?;
+        if gradients {
+            self.gradients_from_snapshots(motion.t_f, scratch, out)?;
+        }
+        Ok(())
+    }
+
+    /// Evaluates every sample of `motion` in order (forward repetition). With `snapshots`, also
+    /// keeps in `out.bases` what [`Self::gradients_from_snapshots`] needs, so that the gradients
+    /// at this motion can be had later without evaluating it again.
+    pub fn evaluate_samples(
+        &self,
+        motion: &SplineMotion,
+        ws: &mut SampleWorkspace,
+        snapshots: bool,
+        out: &mut Evaluation,
+    ) -> Result<(), String> {
+        self.evaluate_samples_below(motion, ws, snapshots, f64::INFINITY, out)
+            .map(|_| ())
+    }
+
+    /// [`Self::evaluate_samples`] that stops after the first sample whose K exceeds
+    /// `threshold` (N²·m²) and then returns `Ok(false)` (`out.samples` holds the samples up to
+    /// and including it); `Ok(true)` when every sample was evaluated and max K ≤ `threshold`.
+    pub fn evaluate_samples_below(
+        &self,
+        motion: &SplineMotion,
+        ws: &mut SampleWorkspace,
+        snapshots: bool,
+        threshold: f64,
+        out: &mut Evaluation,
+    ) -> Result<bool, String> {
+        let gradients = snapshots;
         let model = &self.body.model;
         let nd = self.dofs.len();
         let (mut mq, mut mqd, mut mqdd) = (vec![0.0; nd], vec![0.0; nd], vec![0.0; nd]);
@@ -288,13 +321,28 @@ impl FeasibilityProblem {
                 b.fiber_max.clone_from(&ws.limits.fiber_length_at_max);
             }
             out.planted_residuals[i].clone_from(&ws.terms.planted_residual);
+            let above = result.k > threshold;
             out.samples.push(result);
+            if above {
+                return Ok(false);
+            }
             accept_sample(&self.body, ws).map_err(|e| format!("sample {i}: {e}"))?;
         }
-        if gradients {
-            self.gradients_in_parallel(motion.t_f, scratch, out)?;
+        Ok(true)
+    }
+
+    /// Every ∇Kᵢ (and the ZMP and planted-foot gradients) of the motion last evaluated into
+    /// `out` by [`Self::evaluate_samples`] with snapshots; `t_f` is that motion's end time.
+    pub fn gradients_from_snapshots(
+        &self,
+        t_f: f64,
+        scratch: &mut SampleWorkspace,
+        out: &mut Evaluation,
+    ) -> Result<(), String> {
+        if out.bases.len() != self.n_samples || out.samples.len() != self.n_samples {
+            return Err("gradients asked for before an evaluation with snapshots".into());
         }
-        Ok(())
+        self.gradients_in_parallel(t_f, scratch, out)
     }
 
     /// The change of this sample's K for the cheap-part change held in `scratch` (relative to
@@ -408,6 +456,28 @@ impl FeasibilityProblem {
         let mut dk_dt_f = 0.0;
         let mut dz_dt_f = 0.0;
         let z0 = base.terms.zmp_distance;
+        // q̇ and q̈ directions first: only the dynamics change, and q stays, so the q-only parts
+        // of the base evaluation below are reused.
+        prepare_dynamics(body, scratch, q, qd, qdd, stance, planted);
+        for (d, &c) in self.dofs.iter().enumerate() {
+            qdp[c] = qd[c] + STEP;
+            prepare_dynamics_rates(body, scratch, q, &qdp, qdd, stance);
+            let gqd = self.delta_k(base, scratch, false) / STEP;
+            let zqd = (scratch.terms.zmp_distance - z0) / STEP;
+            qdp[c] = qd[c];
+            qddp[c] = qdd[c] + STEP;
+            prepare_dynamics_rates(body, scratch, q, qd, &qddp, stance);
+            let gqdd = self.delta_k(base, scratch, false) / STEP;
+            let zqdd = (scratch.terms.zmp_distance - z0) / STEP;
+            qddp[c] = qdd[c];
+            for a in 0..4 {
+                let j = d * m + at.first + a;
+                g[j] = gqd * at.d1[a] / t_f + gqdd * at.d2[a] / (t_f * t_f);
+                gz[j] = zqd * at.d1[a] / t_f + zqdd * at.d2[a] / (t_f * t_f);
+            }
+            dk_dt_f += gqd * (-qd[c] / t_f) + gqdd * (-2.0 * qdd[c] / t_f);
+            dz_dt_f += zqd * (-qd[c] / t_f) + zqdd * (-2.0 * qdd[c] / t_f);
+        }
         for (d, &c) in self.dofs.iter().enumerate() {
             // q direction: the dynamics change, and the muscles too if any muscle crosses the
             // coordinate (the others move whole paths rigidly: lengths and arms stay).
@@ -419,32 +489,16 @@ impl FeasibilityProblem {
             }
             let gq = self.delta_k(base, scratch, crossed) / STEP;
             let zq = (scratch.terms.zmp_distance - z0) / STEP;
-            // Foot positions depend on q only.
             for a in 0..4 {
                 let j = d * m + at.first + a;
+                g[j] += gq * at.value[a];
+                gz[j] += zq * at.value[a];
+                // Foot positions depend on q only.
                 for (r, row) in gp.iter_mut().enumerate() {
                     row[j] = (scratch.terms.planted_residual[r] - base.terms.planted_residual[r]) / STEP * at.value[a];
                 }
             }
             qp[c] = q[c];
-            // q̇ and q̈ directions: only the dynamics.
-            qdp[c] = qd[c] + STEP;
-            prepare_dynamics(body, scratch, q, &qdp, qdd, stance, planted);
-            let gqd = self.delta_k(base, scratch, false) / STEP;
-            let zqd = (scratch.terms.zmp_distance - z0) / STEP;
-            qdp[c] = qd[c];
-            qddp[c] = qdd[c] + STEP;
-            prepare_dynamics(body, scratch, q, qd, &qddp, stance, planted);
-            let gqdd = self.delta_k(base, scratch, false) / STEP;
-            let zqdd = (scratch.terms.zmp_distance - z0) / STEP;
-            qddp[c] = qdd[c];
-            for a in 0..4 {
-                let j = d * m + at.first + a;
-                g[j] = gq * at.value[a] + gqd * at.d1[a] / t_f + gqdd * at.d2[a] / (t_f * t_f);
-                gz[j] = zq * at.value[a] + zqd * at.d1[a] / t_f + zqdd * at.d2[a] / (t_f * t_f);
-            }
-            dk_dt_f += gqd * (-qd[c] / t_f) + gqdd * (-2.0 * qdd[c] / t_f);
-            dz_dt_f += zqd * (-qd[c] / t_f) + zqdd * (-2.0 * qdd[c] / t_f);
         }
         // The fibre velocity's sample interval dt = t_f / (n_s − 1).
         if let Some(dt) = dt {

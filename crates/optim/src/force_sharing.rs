@@ -15,6 +15,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
+use rayon::prelude::*;
 
 /// Which muscle crosses which degree of freedom: `pattern[d]` lists the muscles with a moment
 /// arm about DOF d.
@@ -544,8 +545,17 @@ impl Feasibility {
         if let Some(d) = tau.iter().position(|t| !t.is_finite()) {
             return Err(ShareError::BadInput(format!("torque of DOF {d} is not finite")));
         }
-        for block in &mut self.blocks {
-            block.solve(&self.pattern, tau, moment_arms, f0, f_min, f_max)?;
+        // The blocks are independent QPs: solved side by side (each result depends only on its
+        // own inputs, so it is the same whatever the thread count).
+        let pattern = &self.pattern;
+        if self.blocks.len() > 1 {
+            self.blocks
+                .par_iter_mut()
+                .try_for_each(|block| block.solve(pattern, tau, moment_arms, f0, f_min, f_max))?;
+        } else {
+            for block in &mut self.blocks {
+                block.solve(pattern, tau, moment_arms, f0, f_min, f_max)?;
+            }
         }
         // Every block solved: only now is the last solution replaced.
         let out = &mut self.solution;

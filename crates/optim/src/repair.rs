@@ -26,6 +26,10 @@ pub struct RepairProblem<'p> {
     scratch: SampleWorkspace,
     eval: Evaluation,
     scale: f64,
+    /// The x of the evaluation (with snapshots) now held in `eval`, if any: the SQP asks for
+    /// the gradients at the point its line search just evaluated, which then costs no second
+    /// pass over the samples.
+    evaluated: Option<Vec<f64>>,
 }
 
 impl<'p> RepairProblem<'p> {
@@ -39,6 +43,7 @@ impl<'p> RepairProblem<'p> {
             scratch: SampleWorkspace::new(&problem.body),
             eval: Evaluation::default(),
             scale,
+            evaluated: None,
         }
     }
 
@@ -61,10 +66,37 @@ impl MinimaxProblem for RepairProblem<'_> {
         &self.problem.upper
     }
 
-    fn evaluate(&mut self, x: &[f64], gradients: bool, k: &mut Vec<f64>, g: &mut Vec<Vec<f64>>) -> Result<(), String> {
+    fn evaluate_below(&mut self, x: &[f64], threshold: f64, k: &mut Vec<f64>) -> Result<bool, String> {
+        self.evaluated = None;
         self.motion.set_from_vector(x);
-        self.problem
-            .evaluate(&self.motion, &mut self.ws, &mut self.scratch, gradients, &mut self.eval)?;
+        let below = self.problem.evaluate_samples_below(
+            &self.motion,
+            &mut self.ws,
+            true,
+            threshold * self.scale,
+            &mut self.eval,
+        )?;
+        if below {
+            self.evaluated = Some(x.to_vec());
+        }
+        k.clear();
+        k.extend(self.eval.samples.iter().map(|s| s.k / self.scale));
+        Ok(below)
+    }
+
+    fn evaluate(&mut self, x: &[f64], gradients: bool, k: &mut Vec<f64>, g: &mut Vec<Vec<f64>>) -> Result<(), String> {
+        let reuse = gradients && self.evaluated.as_deref() == Some(x);
+        if !reuse {
+            self.evaluated = None;
+            self.motion.set_from_vector(x);
+            self.problem
+                .evaluate_samples(&self.motion, &mut self.ws, true, &mut self.eval)?;
+            self.evaluated = Some(x.to_vec());
+        }
+        if gradients {
+            self.problem
+                .gradients_from_snapshots(self.motion.t_f, &mut self.scratch, &mut self.eval)?;
+        }
         k.clear();
         k.extend(self.eval.samples.iter().map(|s| s.k / self.scale));
         if gradients {

@@ -14,7 +14,7 @@ use glam::DVec3;
 use sinew_core::Model;
 use sinew_dynamics::balance::{SupportPolygon, balance_term, foot_loads, ground_wrench, inverse_distance_weights, zmp};
 use sinew_dynamics::center_of_mass::center_of_mass;
-use sinew_dynamics::{DynamicsData, ExternalForce, MultibodyModel, rnea};
+use sinew_dynamics::{DynamicsData, ExternalForce, MultibodyModel, rnea, rnea_with_external};
 use sinew_muscle::edits::MuscleEdits;
 use sinew_muscle::limits::{ForceLimits, HillModel};
 use sinew_muscle::{GeometryPlan, MuscleGeometry};
@@ -201,6 +201,7 @@ pub struct SampleWorkspace {
     polygon: SupportPolygon,
     foot: SupportPolygon,
     loads: Vec<ExternalForce>,
+    pose: PoseParts,
     /// Extra workspaces for the other threads of the parallel gradients.
     pub(crate) helpers: Vec<SampleWorkspace>,
     /// Perturbed copies of q, q̇, q̈ for the gradients (reused, never reallocated).
@@ -233,10 +234,21 @@ impl SampleWorkspace {
             polygon: SupportPolygon::with_capacity(16),
             foot: SupportPolygon::with_capacity(8),
             loads: Vec::with_capacity(2),
+            pose: PoseParts::default(),
             helpers: Vec::new(),
             perturbed: std::array::from_fn(|_| vec![0.0; setup.model.coordinates.len()]),
         }
     }
+}
+
+/// The parts of a sample's dynamics that depend on q alone (kept in the workspace so that the
+/// gradients' q̇ and q̈ directions can skip them).
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct PoseParts {
+    com: DVec3,
+    n_support: usize,
+    weights: (f64, f64),
+    planted_term: f64,
 }
 
 /// The dynamics part of a sample: ground wrench, s, planted feet, foot loads, the torques with
@@ -254,7 +266,6 @@ pub fn prepare_dynamics(
     let model = &setup.model;
     let tree = &setup.tree;
     rnea(tree, &mut ws.dynamics, q, qd, qdd, &[]);
-    let wrench = ground_wrench(tree, &ws.dynamics);
     let com = center_of_mass(tree, &ws.dynamics);
     let (left, right) = (&model.soles[setup.soles.0], &model.soles[setup.soles.1]);
     let mut supporting: [&sinew_core::model::Sole; 2] = [left, right];
@@ -268,7 +279,6 @@ pub fn prepare_dynamics(
         (false, false) => 0,
     };
     ws.polygon.update(&ws.dynamics, &supporting[..n_support]);
-    let balance = balance_term(&wrench, &ws.polygon, com, n_support > 0);
     let mut planted_error = 0.0;
     let n_residual = 3 * (left.polygon.len() + right.polygon.len());
     ws.terms.planted_residual.resize(n_residual, 0.0);
@@ -287,7 +297,6 @@ pub fn prepare_dynamics(
             slot += 3;
         }
     }
-    let planted_term = setup.weight * setup.weight * planted_error;
     let weights = if stance == Stance::Both {
         ws.foot.update(&ws.dynamics, &[left]);
         let lc = ws.foot.centroid();
@@ -297,9 +306,49 @@ pub fn prepare_dynamics(
     } else {
         (0.0, 0.0)
     };
-    foot_loads(&wrench, left.body, right.body, stance.support(), weights, &mut ws.loads);
+    ws.pose = PoseParts {
+        com,
+        n_support,
+        weights,
+        planted_term: setup.weight * setup.weight * planted_error,
+    };
+    finish_dynamics(setup, ws, stance);
+}
+
+/// [`prepare_dynamics`] at the q and stance of the workspace's last `prepare_dynamics` with
+/// other rates q̇, q̈: the q-only parts (centre of mass, support polygon, planted feet, the
+/// double-support split) are reused.
+pub(crate) fn prepare_dynamics_rates(
+    setup: &BodySetup,
+    ws: &mut SampleWorkspace,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+    stance: Stance,
+) {
+    rnea(&setup.tree, &mut ws.dynamics, q, qd, qdd, &[]);
+    finish_dynamics(setup, ws, stance);
+}
+
+/// The rate-dependent rest of a sample's dynamics, after the unloaded RNEA pass, with the
+/// q-only parts in `ws.pose`.
+fn finish_dynamics(setup: &BodySetup, ws: &mut SampleWorkspace, stance: Stance) {
+    let model = &setup.model;
+    let tree = &setup.tree;
+    let pose = ws.pose;
+    let wrench = ground_wrench(tree, &ws.dynamics);
+    let balance = balance_term(&wrench, &ws.polygon, pose.com, pose.n_support > 0);
+    let (left, right) = (&model.soles[setup.soles.0], &model.soles[setup.soles.1]);
+    foot_loads(
+        &wrench,
+        left.body,
+        right.body,
+        stance.support(),
+        pose.weights,
+        &mut ws.loads,
+    );
     // Without support the floating-base rows are the unsupplied wrench, counted in s.
-    let tau = rnea(tree, &mut ws.dynamics, q, qd, qdd, &ws.loads);
+    let tau = rnea_with_external(tree, &mut ws.dynamics, &ws.loads);
     ws.tau.copy_from_slice(tau);
     for (row, &c) in setup.muscle_dofs.iter().enumerate() {
         ws.terms.tau_rows[row] = ws.tau[c];
@@ -319,14 +368,14 @@ pub fn prepare_dynamics(
     let t = &mut ws.terms;
     t.torque_driven_squared = torque_driven;
     t.balance = balance;
-    t.planted = planted_term;
-    t.other = torque_driven + balance * balance + planted_term;
+    t.planted = pose.planted_term;
+    t.other = torque_driven + balance * balance + pose.planted_term;
     t.zmp = zmp(&wrench);
-    t.zmp_distance = match (n_support, t.zmp) {
+    t.zmp_distance = match (pose.n_support, t.zmp) {
         (0, _) | (_, None) => NO_ZMP_DISTANCE,
         (_, Some(p)) => ws.polygon.signed_distance(glam::DVec2::new(p.x, p.z)),
     };
-    t.com = com;
+    t.com = pose.com;
 }
 
 /// The muscle part of a sample: geometry, moment arms of the QP rows, force limits (eqs 5–7)

@@ -33,6 +33,9 @@ pub struct SpacetimeProblem<'p> {
     k_scale: f64,
     j_scale: f64,
     epsilon: f64,
+    /// The x of the evaluation (with snapshots) now held in `eval`, if any (the SQP asks for
+    /// the gradients at the point its line search just evaluated).
+    evaluated: Option<Vec<f64>>,
 }
 
 impl ConstrainedProblem for SpacetimeProblem<'_> {
@@ -56,9 +59,17 @@ impl ConstrainedProblem for SpacetimeProblem<'_> {
         k: &mut Vec<f64>,
         g: &mut Vec<Vec<f64>>,
     ) -> Result<f64, String> {
-        self.motion.set_from_vector(x);
-        self.problem
-            .evaluate(&self.motion, &mut self.ws, &mut self.scratch, gradients, &mut self.eval)?;
+        if !(gradients && self.evaluated.as_deref() == Some(x)) {
+            self.evaluated = None;
+            self.motion.set_from_vector(x);
+            self.problem
+                .evaluate_samples(&self.motion, &mut self.ws, true, &mut self.eval)?;
+            self.evaluated = Some(x.to_vec());
+        }
+        if gradients {
+            self.problem
+                .gradients_from_snapshots(self.motion.t_f, &mut self.scratch, &mut self.eval)?;
+        }
         k.clear();
         k.extend(
             self.eval
@@ -238,6 +249,7 @@ pub fn optimize_with_progress<F: FnMut(&OptimizeProgress) + 'static>(
         k_scale,
         j_scale,
         epsilon,
+        evaluated: None,
     };
     let solver = ConstrainedSqp::new(0.1, 10.0, cancel);
     let observer = SpacetimeObserver {

@@ -29,6 +29,14 @@ pub trait MinimaxProblem {
     fn upper(&self) -> &[f64];
     /// The values Kᵢ(x) into `k`, and with `gradients` every ∇Kᵢ into `g`.
     fn evaluate(&mut self, x: &[f64], gradients: bool, k: &mut Vec<f64>, g: &mut Vec<Vec<f64>>) -> Result<(), String>;
+    /// Whether max Kᵢ(x) ≤ `threshold`, the values into `k`, no gradients: what the line search
+    /// asks. A problem may stop at the first Kᵢ above `threshold` (`k` then holds the values
+    /// evaluated so far) — a rejected trial point costs only the samples up to its first
+    /// violation.
+    fn evaluate_below(&mut self, x: &[f64], threshold: f64, k: &mut Vec<f64>) -> Result<bool, String> {
+        self.evaluate(x, false, k, &mut Vec::new())?;
+        Ok(max_of(k) <= threshold)
+    }
     /// Independent blocks of variables for a partitioned quasi-Newton Hessian (`None`: dense).
     fn hessian_blocks(&self) -> Option<Vec<Vec<usize>>> {
         None
@@ -49,6 +57,12 @@ pub struct SqpSettings {
     pub armijo: f64,
     /// Step halvings per line search.
     pub max_halvings: usize,
+    /// Stop as stalled when Φ fell by less than `stall_fraction` of itself over the last
+    /// `stall_iterations` iterations (a stationary point of max K above the target: the motion
+    /// cannot be made feasible from here).
+    pub stall_iterations: usize,
+    /// See `stall_iterations`.
+    pub stall_fraction: f64,
 }
 
 impl Default for SqpSettings {
@@ -58,6 +72,8 @@ impl Default for SqpSettings {
             min_trust_region: 1e-6,
             armijo: 0.1,
             max_halvings: 6,
+            stall_iterations: 15,
+            stall_fraction: 1e-3,
         }
     }
 }
@@ -73,6 +89,8 @@ pub struct MinimaxSqp {
     g_trial: Vec<Vec<f64>>,
     trust: f64,
     stop: Option<TerminationReason>,
+    /// Φ after each accepted iteration (the last `stall_iterations + 1`).
+    history: std::collections::VecDeque<f64>,
 }
 
 impl MinimaxSqp {
@@ -89,6 +107,7 @@ impl MinimaxSqp {
             g_trial: Vec::new(),
             trust,
             stop: None,
+            history: std::collections::VecDeque::new(),
         }
     }
 
@@ -318,16 +337,17 @@ impl<O: MinimaxProblem> Solver<O, SqpState> for MinimaxSqp {
         let mut accepted = None;
         for _ in 0..=self.settings.max_halvings {
             let trial: Vec<f64> = x.iter().zip(&step.d).map(|(v, d)| v + alpha * d).collect();
-            op.evaluate(&trial, false, &mut self.k_trial, &mut self.g_trial)
-                .map_err(ArgminError::msg)?;
-            let phi_trial = max_of(&self.k_trial);
-            if phi_trial <= phi + self.settings.armijo * alpha * predicted {
-                accepted = Some((trial, phi_trial));
+            let threshold = phi + self.settings.armijo * alpha * predicted;
+            if op
+                .evaluate_below(&trial, threshold, &mut self.k_trial)
+                .map_err(ArgminError::msg)?
+            {
+                accepted = Some(trial);
                 break;
             }
             alpha *= 0.5;
         }
-        let Some((x_new, _)) = accepted else {
+        let Some(x_new) = accepted else {
             self.trust *= 0.25;
             if self.trust < self.settings.min_trust_region {
                 self.stop = Some(TerminationReason::SolverExit(
@@ -356,6 +376,21 @@ impl<O: MinimaxProblem> Solver<O, SqpState> for MinimaxSqp {
         std::mem::swap(&mut self.g, &mut self.g_trial);
         if alpha == 1.0 {
             self.trust = (self.trust * 2.0).min(4.0 * self.settings.trust_region);
+        }
+        let window = self.settings.stall_iterations;
+        if window > 0 {
+            self.history.push_back(phi_new);
+            if self.history.len() > window + 1 {
+                self.history.pop_front();
+            }
+            if let (true, Some(&old)) = (self.history.len() == window + 1, self.history.front())
+                && old - phi_new <= self.settings.stall_fraction * old
+            {
+                self.stop = Some(TerminationReason::SolverExit(format!(
+                    "stalled: max K fell by less than {:.1} % over {window} iterations",
+                    100.0 * self.settings.stall_fraction
+                )));
+            }
         }
         let kv = argmin::kv!("alpha" => alpha; "trust_region" => self.trust; "predicted" => predicted;);
         Ok((state.param(x_new).cost(phi_new), Some(kv)))

@@ -34,6 +34,7 @@ use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 use glam::DVec3;
+use rayon::prelude::*;
 use sinew_dynamics::{DynamicsData, MultibodyModel};
 
 use crate::force_sharing::Components;
@@ -247,6 +248,8 @@ pub struct StaticOptimization {
     /// Muscles that cross no DOF.
     idle: Vec<usize>,
     frame: SoFrame,
+    /// Per-block solver outcomes of the frame being solved (reused).
+    statuses: Vec<Result<SolverStatus, String>>,
 }
 
 impl StaticOptimization {
@@ -303,6 +306,7 @@ impl StaticOptimization {
             uncrossed,
             idle,
             frame,
+            statuses: Vec::new(),
         })
     }
 
@@ -379,8 +383,14 @@ impl StaticOptimization {
         let mut infeasible: Vec<usize> = Vec::new();
         let mut failed: Vec<usize> = Vec::new();
         let mut reason = String::new();
-        for b in &mut self.blocks {
-            let status = b.solve(tau, moment_arms);
+        // The blocks are independent QPs, solved side by side; their results are gathered in
+        // block order (the same whatever the thread count).
+        let mut statuses = std::mem::take(&mut self.statuses);
+        self.blocks
+            .par_iter_mut()
+            .map(|b| b.solve(tau, moment_arms))
+            .collect_into_vec(&mut statuses);
+        for (b, status) in self.blocks.iter().zip(statuses.drain(..)) {
             let ok = matches!(status, Ok(SolverStatus::Solved) | Ok(SolverStatus::AlmostSolved));
             if ok {
                 for (&m, (&x, &f0)) in b.muscles.iter().zip(b.x().iter().zip(&b.f0)) {
@@ -418,6 +428,7 @@ impl StaticOptimization {
         } else {
             SoStatus::Solved
         };
+        self.statuses = statuses;
         Ok(&self.frame)
     }
 }

@@ -70,3 +70,53 @@ fn the_kick_repairs_to_epsilon() {
         eval.max_k()
     );
 }
+
+/// A request no motion can meet: the kick's final posture (right hip greatly flexed, knee
+/// straight, on the left foot) held for the whole motion — every moved coordinate kept within
+/// ±0.001 of it, so the body can neither lower the leg nor swing or bob so that the samples
+/// catch it falling — by muscles at 2 % of their strength. Holding the leg out takes tens of
+/// N·m at the hip, far beyond the weakened flexors, so K stays in the hundreds at least; the
+/// repair must stop by itself (stalled or out of line searches, well before its iteration
+/// limit), say it is infeasible and keep its best motion.
+#[test]
+fn a_held_posture_beyond_the_muscles_stops_as_infeasible() {
+    let mut model = default_model();
+    let sketch = kick_motion(&model).unwrap();
+    let dofs = kick_dofs(&model);
+    let basis = sinew_optim::bspline::CubicBasis::new(sketch.control_points).unwrap();
+    let n = dofs.len();
+    let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    sketch.evaluate(&basis, 1.0, &mut q, &mut qd, &mut qdd);
+    for (&c, &v) in dofs.iter().zip(&q) {
+        model.coordinates[c].range = [v - 1e-3, v + 1e-3];
+    }
+    let hip = model.coordinate_index("hip_flexion_r").unwrap();
+    assert!(model.coordinates[hip].range[0] > 1.0, "the held leg is up");
+    let motion = kick_motion(&model).unwrap();
+    let mut edits = MuscleEdits::for_model(&model);
+    for m in 0..model.muscles.len() {
+        edits.scale(m, 0.02).unwrap();
+    }
+    let body = BodySetup::new(model.clone(), edits).unwrap();
+    let problem = FeasibilityProblem::new(body, dofs, &motion, kick_schedule(), 8, (0.3, 3.0)).unwrap();
+    let settings = RepairSettings::default();
+    let result = repair(&problem, &motion, &settings, Arc::new(AtomicBool::new(false)), |_| {}).unwrap();
+    eprintln!(
+        "held leg: max K {:.1} → {:.1} in {} iterations ({})",
+        result.initial_max_k, result.final_max_k, result.iterations, result.termination
+    );
+    assert!(!result.feasible);
+    assert!(result.final_max_k > 100.0 * settings.epsilon, "{}", result.final_max_k);
+    assert!(result.final_max_k <= result.initial_max_k, "the best motion is kept");
+    assert!(
+        result.iterations < settings.max_iterations,
+        "it must stop by itself, not at the iteration limit: {}",
+        result.termination
+    );
+    assert!(
+        result.termination.contains("stalled") || result.termination.contains("line search"),
+        "{}",
+        result.termination
+    );
+    assert_eq!(result.per_sample_k.len(), 8);
+}
