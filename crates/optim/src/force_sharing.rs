@@ -418,8 +418,13 @@ impl FeasibilityBlock {
         let solution = &self.solver.as_ref().expect("solved before scattering").solution;
         let (x, z) = (&solution.x, &solution.z);
         for (i, &m) in self.muscles.iter().enumerate() {
-            out.forces[m] = x[i] * f0[m];
-            out.x[m] = x[i];
+            // The interior-point answer lies within Clarabel's tolerance of the bounds; it is
+            // clamped into them, so that f^min ≤ f ≤ f^max holds up to rounding and a removed
+            // muscle (f^min = f^max = 0) carries exactly zero force.
+            let (lo, hi) = (-self.b[nd + i], self.b[nd + n + i]);
+            let xi = x[i].max(lo).min(hi);
+            out.forces[m] = xi * f0[m];
+            out.x[m] = xi;
             out.dual_lower[m] = z[nd + i];
             out.dual_upper[m] = z[nd + n + i];
         }
