@@ -90,6 +90,133 @@ pub const THELEN_TOE_FORCE: f64 = 0.33;
 /// F_toe/(e^{k_toe} − 1), with e³ = 20.085536923187668.
 const THELEN_TOE_SCALE: f64 = THELEN_TOE_FORCE / (20.085536923187668 - 1.0);
 
+/// 2^(j/64) for j = 0..63, correctly rounded (bit patterns).
+const EXP2_TABLE: [u64; 64] = [
+    0x3ff0000000000000,
+    0x3ff02c9a3e778061,
+    0x3ff059b0d3158574,
+    0x3ff0874518759bc8,
+    0x3ff0b5586cf9890f,
+    0x3ff0e3ec32d3d1a2,
+    0x3ff11301d0125b51,
+    0x3ff1429aaea92de0,
+    0x3ff172b83c7d517b,
+    0x3ff1a35beb6fcb75,
+    0x3ff1d4873168b9aa,
+    0x3ff2063b88628cd6,
+    0x3ff2387a6e756238,
+    0x3ff26b4565e27cdd,
+    0x3ff29e9df51fdee1,
+    0x3ff2d285a6e4030b,
+    0x3ff306fe0a31b715,
+    0x3ff33c08b26416ff,
+    0x3ff371a7373aa9cb,
+    0x3ff3a7db34e59ff7,
+    0x3ff3dea64c123422,
+    0x3ff4160a21f72e2a,
+    0x3ff44e086061892d,
+    0x3ff486a2b5c13cd0,
+    0x3ff4bfdad5362a27,
+    0x3ff4f9b2769d2ca7,
+    0x3ff5342b569d4f82,
+    0x3ff56f4736b527da,
+    0x3ff5ab07dd485429,
+    0x3ff5e76f15ad2148,
+    0x3ff6247eb03a5585,
+    0x3ff6623882552225,
+    0x3ff6a09e667f3bcd,
+    0x3ff6dfb23c651a2f,
+    0x3ff71f75e8ec5f74,
+    0x3ff75feb564267c9,
+    0x3ff7a11473eb0187,
+    0x3ff7e2f336cf4e62,
+    0x3ff82589994cce13,
+    0x3ff868d99b4492ed,
+    0x3ff8ace5422aa0db,
+    0x3ff8f1ae99157736,
+    0x3ff93737b0cdc5e5,
+    0x3ff97d829fde4e50,
+    0x3ff9c49182a3f090,
+    0x3ffa0c667b5de565,
+    0x3ffa5503b23e255d,
+    0x3ffa9e6b5579fdbf,
+    0x3ffae89f995ad3ad,
+    0x3ffb33a2b84f15fb,
+    0x3ffb7f76f2fb5e47,
+    0x3ffbcc1e904bc1d2,
+    0x3ffc199bdd85529c,
+    0x3ffc67f12e57d14b,
+    0x3ffcb720dcef9069,
+    0x3ffd072d4a07897c,
+    0x3ffd5818dcfba487,
+    0x3ffda9e603db3285,
+    0x3ffdfc97337b9b5f,
+    0x3ffe502ee78b3ff6,
+    0x3ffea4afa2a490da,
+    0x3ffefa1bee615a27,
+    0x3fff50765b6e4540,
+    0x3fffa7c1819e90d8,
+];
+
+/// e^x, inlined into the equilibrium solver's curve evaluations (a call to the C library's `exp`
+/// makes the caller save every live floating-point register around it, which costs the solver
+/// more than the function itself). The usual table method: x = (64 e + j) ln 2/64 + r with
+/// |r| ≤ ln 2/128 (Cody–Waite, a two-part ln 2/64 whose leading part times the integer is
+/// exact), e^x = 2^e · 2^(j/64) · e^r with e^r − 1 by its Taylor polynomial of degree 5
+/// (truncation below 4e-17 relative): within about one ulp of the correctly rounded value.
+/// Outside (−708, 709) (subnormal results, overflow, NaN) it is `f64::exp`.
+#[inline(always)]
+pub(crate) fn exp(x: f64) -> f64 {
+    // 64/ln 2, and ln 2/64 split as fdlibm's ln 2 (the leading part has 32 significant bits).
+    const INV_STEP: f64 = 92.332_482_616_893_66;
+    const STEP_HI: f64 = 6.931_471_803_691_238e-1 / 64.0;
+    const STEP_LO: f64 = 1.908_214_929_270_587_7e-10 / 64.0;
+    // 1.5 × 2^52: adding and subtracting it rounds to the nearest integer.
+    const ROUND: f64 = 6_755_399_441_055_744.0;
+    if !(x > -708.0 && x < 709.0) {
+        return exp_outside(x);
+    }
+    let shifted = x * INV_STEP + ROUND;
+    let kf = shifted - ROUND;
+    let r = (x - kf * STEP_HI) - kf * STEP_LO;
+    // `shifted` = ROUND + k with a unit last place: k is the difference of the bit patterns.
+    let k = shifted.to_bits() as i64 - ROUND.to_bits() as i64;
+    let t = f64::from_bits(EXP2_TABLE[(k & 63) as usize]);
+    // e^r − 1 = r + r²(1/2 + r/6) + r⁴(1/24 + r/120) (Estrin: short dependency chains).
+    let r2 = r * r;
+    let p = r + r2 * ((0.5 + r * (1.0 / 6.0)) + r2 * (1.0 / 24.0 + r * (1.0 / 120.0)));
+    // 2^e with e = ⌊k/64⌋ ∈ [−1022, 1022]: a normal number.
+    (t + t * p) * f64::from_bits((((k >> 6) + 1023) as u64) << 52)
+}
+
+/// ln y for finite y ≥ 1, within 2e-14 of the true value (plus the result's rounding, 2^-52 ln y):
+/// for the solver's first iterate (a closed-form tendon inverse), inlined like [`exp`].
+/// y = m 2^e with m ∈ [√½, √2), ln y = e ln 2 + 2 atanh s, s = (m − 1)/(m + 1), |s| ≤ 0.1716, by
+/// its series to s¹⁵.
+#[inline(always)]
+fn ln_start(y: f64) -> f64 {
+    let bits = y.to_bits();
+    let m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
+    let high = m > std::f64::consts::SQRT_2;
+    let m = if high { 0.5 * m } else { m };
+    let e = ((bits >> 52) & 0x7ff) as i64 - 1023 + i64::from(high);
+    let s = (m - 1.0) / (m + 1.0);
+    let s2 = s * s;
+    let s4 = s2 * s2;
+    // 1 + s²/3 + s⁴/5 + … + s¹⁴/15 (Estrin).
+    let q = (1.0 + s2 * (1.0 / 3.0))
+        + s4 * ((1.0 / 5.0 + s2 * (1.0 / 7.0))
+            + s4 * ((1.0 / 9.0 + s2 * (1.0 / 11.0)) + s4 * (1.0 / 13.0 + s2 * (1.0 / 15.0))));
+    e as f64 * std::f64::consts::LN_2 + 2.0 * s * q
+}
+
+/// [`exp`] outside its table range (kept out of line: the solver's loops never get there).
+#[cold]
+#[inline(never)]
+fn exp_outside(x: f64) -> f64 {
+    x.exp()
+}
+
 /// A curve error: a missing or unusable curve or parameter.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[error("{0}")]
@@ -173,6 +300,15 @@ impl TableCurve {
             (0.0, 0.0, 0.0)
         }
     }
+
+    /// [`Self::evaluate2`] with an unknown (NaN) third derivative: a table's pieces and clamps
+    /// are not tracked, so the solver never extrapolates a table curve (see
+    /// [`TendonForceLength::evaluate3`]).
+    #[inline(always)]
+    pub fn evaluate3(&self, x: f64) -> [f64; 4] {
+        let (v, d, d2) = self.evaluate2(x);
+        [v, d, d2, f64::NAN]
+    }
 }
 
 /// Tendon force–strain f^t_o(ε), ε = (l^t − l^t_s)/l^t_s (paper eq 3, Fig. 3).
@@ -188,6 +324,10 @@ pub enum TendonForceLength {
         toe_strain: f64,
         /// k_lin = 0.67 / (ε0ᵀ − ε_toe).
         linear_stiffness: f64,
+        /// k_toe/ε_toe, the toe's exponential rate (precomputed).
+        toe_rate: f64,
+        /// 1/k_lin (precomputed).
+        linear_compliance: f64,
     },
 }
 
@@ -199,10 +339,13 @@ impl TendonForceLength {
     pub fn thelen(strain_at_one: f64) -> Self {
         let e3 = THELEN_TOE_SHAPE.exp();
         let toe_strain = 99.0 * strain_at_one * e3 / (166.0 * e3 - 67.0);
+        let linear_stiffness = (1.0 - THELEN_TOE_FORCE) / (strain_at_one - toe_strain);
         Self::Thelen {
             strain_at_one,
             toe_strain,
-            linear_stiffness: (1.0 - THELEN_TOE_FORCE) / (strain_at_one - toe_strain),
+            linear_stiffness,
+            toe_rate: THELEN_TOE_SHAPE / toe_strain,
+            linear_compliance: 1.0 / linear_stiffness,
         }
     }
 
@@ -235,27 +378,61 @@ impl TendonForceLength {
     /// f^t_o, df/dε and d²f/dε² (the solver's Halley steps use the curvature).
     #[inline]
     pub fn evaluate2(&self, strain: f64) -> (f64, f64, f64) {
+        let [v, d, d2, _] = self.evaluate3(strain);
+        (v, d, d2)
+    }
+
+    /// f^t_o and its first three derivatives in ε (the same first three values as
+    /// [`Self::evaluate2`]); the third is NaN for a table, whose pieces are not tracked. With
+    /// [`Self::piece`] and [`Self::rate`] it bounds the error of a step extrapolated from one
+    /// evaluation (the equilibrium solver's predicted stop).
+    #[inline(always)]
+    pub fn evaluate3(&self, strain: f64) -> [f64; 4] {
         match self {
-            Self::Table(c) => c.evaluate2(strain),
+            Self::Table(c) => c.evaluate3(strain),
             Self::Thelen {
                 toe_strain,
                 linear_stiffness,
+                toe_rate,
                 ..
             } => {
                 if strain > *toe_strain {
-                    (
+                    [
                         THELEN_TOE_FORCE + linear_stiffness * (strain - toe_strain),
                         *linear_stiffness,
                         0.0,
-                    )
+                        0.0,
+                    ]
                 } else if strain > 0.0 {
-                    let k = THELEN_TOE_SHAPE / toe_strain;
-                    let e = THELEN_TOE_SCALE * (k * strain).exp();
-                    (e - THELEN_TOE_SCALE, k * e, k * k * e)
+                    let k = *toe_rate;
+                    let e = THELEN_TOE_SCALE * exp(k * strain);
+                    let e1 = k * e;
+                    let e2 = k * e1;
+                    [e - THELEN_TOE_SCALE, e1, e2, k * e2]
                 } else {
-                    (0.0, 0.0, 0.0)
+                    [0.0; 4]
                 }
             }
+        }
+    }
+
+    /// The smooth piece of the curve that `strain` lies on (Thelen: slack, toe, linear; a table
+    /// is one piece): the curve is C^∞ within a piece, only C⁰ or C¹ across pieces.
+    #[inline(always)]
+    pub fn piece(&self, strain: f64) -> u8 {
+        match self {
+            Self::Table(_) => 0,
+            Self::Thelen { toe_strain, .. } => u8::from(strain > 0.0) + u8::from(strain > *toe_strain),
+        }
+    }
+
+    /// A bound on how fast the curve's derivatives change relative to themselves, per unit
+    /// strain, within a piece (Thelen: the toe's exponential rate k_toe/ε_toe); infinite for a
+    /// table.
+    pub fn rate(&self) -> f64 {
+        match self {
+            Self::Table(_) => f64::INFINITY,
+            Self::Thelen { toe_strain, .. } => THELEN_TOE_SHAPE / toe_strain,
         }
     }
 
@@ -296,6 +473,36 @@ impl TendonForceLength {
                     (force / THELEN_TOE_SCALE).ln_1p() * toe_strain / THELEN_TOE_SHAPE,
                     toe_strain / (THELEN_TOE_SHAPE * (force + THELEN_TOE_SCALE)),
                 )
+            }),
+            _ => None,
+        }
+    }
+
+    /// [`Self::closed_form_strain_and_compliance`] with the compliance's derivative d²ε/df²
+    /// (Thelen: `−(dε/df)/(f + F_toe/(e^k − 1))` in the toe, 0 above), as `[ε, ε', ε'']`, for an
+    /// iteration's start: the toe's logarithm is an inlined one within 2e-14 (the strain within
+    /// 2e-16).
+    #[inline]
+    pub fn closed_form_inverse2(&self, force: f64) -> Option<[f64; 3]> {
+        match self {
+            Self::Thelen {
+                toe_strain,
+                linear_compliance,
+                ..
+            } if force.is_finite() && force >= 0.0 => Some(if force > THELEN_TOE_FORCE {
+                [
+                    toe_strain + (force - THELEN_TOE_FORCE) * linear_compliance,
+                    *linear_compliance,
+                    0.0,
+                ]
+            } else {
+                let inv = 1.0 / (force + THELEN_TOE_SCALE);
+                let compliance = toe_strain / THELEN_TOE_SHAPE * inv;
+                [
+                    ln_start(1.0 + force * (1.0 / THELEN_TOE_SCALE)) * toe_strain / THELEN_TOE_SHAPE,
+                    compliance,
+                    -compliance * inv,
+                ]
             }),
             _ => None,
         }
@@ -351,16 +558,26 @@ pub enum ActiveForceLength {
     Thelen {
         /// γ (`KshapeActive`).
         shape: f64,
+        /// 1/γ (precomputed).
+        inv_shape: f64,
     },
 }
 
 impl ActiveForceLength {
+    /// The Thelen 2003 curve with shape γ.
+    pub fn thelen(shape: f64) -> Self {
+        Self::Thelen {
+            shape,
+            inv_shape: 1.0 / shape,
+        }
+    }
+
     /// f^ce_o and its derivative in l̃.
     #[inline]
     pub fn evaluate(&self, l: f64) -> (f64, f64) {
         match self {
             Self::Table(c) => c.evaluate(l),
-            Self::Thelen { shape } => {
+            Self::Thelen { shape, .. } => {
                 let v = (-(l - 1.0) * (l - 1.0) / shape).exp();
                 (v, -2.0 * (l - 1.0) / shape * v)
             }
@@ -370,15 +587,51 @@ impl ActiveForceLength {
     /// f^ce_o and its first and second derivatives in l̃.
     #[inline]
     pub fn evaluate2(&self, l: f64) -> (f64, f64, f64) {
+        let [v, d, d2, _] = self.evaluate3(l);
+        (v, d, d2)
+    }
+
+    /// f^ce_o and its first three derivatives in l̃ (NaN third for a table; see
+    /// [`TendonForceLength::evaluate3`]).
+    #[inline(always)]
+    pub fn evaluate3(&self, l: f64) -> [f64; 4] {
         match self {
-            Self::Table(c) => c.evaluate2(l),
-            Self::Thelen { shape } => {
-                let inv = 1.0 / shape;
+            Self::Table(c) => c.evaluate3(l),
+            Self::Thelen { inv_shape, .. } => {
+                let inv = *inv_shape;
                 let u = l - 1.0;
-                let v = (-u * u * inv).exp();
+                let v = exp(-u * u * inv);
                 let s = -2.0 * u * inv;
-                (v, s * v, (s * s - 2.0 * inv) * v)
+                [v, s * v, (s * s - 2.0 * inv) * v, s * (s * s - 6.0 * inv) * v]
             }
+        }
+    }
+
+    /// The smooth piece `l` lies on (the Thelen curve is one, C^∞).
+    #[inline(always)]
+    pub fn piece(&self, _l: f64) -> u8 {
+        0
+    }
+
+    /// Bounds on |f'|, |f''| and |f'''| over every l̃ (their derivatives cross zero, so a bound
+    /// on a step cannot be taken from their values at one end). Thelen, with w = (l̃ − 1)/√γ:
+    /// `f' = −(2/√γ) w e^{−w²}`, `f'' = (2/γ)(2w² − 1) e^{−w²}`,
+    /// `f''' = −(2/γ^{3/2}) w (4w² − 6) e^{−w²}`, whose maxima over w are 0.42889, 1 and 1.95179
+    /// times their factors (rounded up here); infinite for a table.
+    pub fn derivative_maxima(&self) -> [f64; 3] {
+        match self {
+            Self::Table(_) => [f64::INFINITY; 3],
+            Self::Thelen { shape, .. } => [0.858 / shape.sqrt(), 2.0 / shape, 3.904 / (shape * shape.sqrt())],
+        }
+    }
+
+    /// A bound on how fast the curve's derivatives change relative to themselves per unit l̃
+    /// (Thelen: |s| + √(2/γ) with s = −2(l̃ − 1)/γ, taken at |l̃ − 1| = 3, beyond which the
+    /// curve is below e^{−9/γ} of its peak); infinite for a table.
+    pub fn rate(&self) -> f64 {
+        match self {
+            Self::Table(_) => f64::INFINITY,
+            Self::Thelen { shape, .. } => 6.0 / shape + (2.0 / shape).sqrt(),
         }
     }
 }
@@ -432,16 +685,44 @@ impl PassiveForceLength {
     /// f^pe_o and its first and second derivatives in l̃.
     #[inline]
     pub fn evaluate2(&self, l: f64) -> (f64, f64, f64) {
+        let [v, d, d2, _] = self.evaluate3(l);
+        (v, d, d2)
+    }
+
+    /// f^pe_o and its first three derivatives in l̃ (NaN third for a table; see
+    /// [`TendonForceLength::evaluate3`]).
+    #[inline(always)]
+    pub fn evaluate3(&self, l: f64) -> [f64; 4] {
         match self {
-            Self::Table(c) => c.evaluate2(l),
+            Self::Table(c) => c.evaluate3(l),
             Self::Thelen { rate, scale, .. } => {
                 if l > 1.0 {
-                    let e = (rate * (l - 1.0)).exp() * scale;
-                    (e - scale, rate * e, rate * rate * e)
+                    let e = exp(rate * (l - 1.0)) * scale;
+                    let e1 = rate * e;
+                    let e2 = rate * e1;
+                    [e - scale, e1, e2, rate * e2]
                 } else {
-                    (0.0, 0.0, 0.0)
+                    [0.0; 4]
                 }
             }
+        }
+    }
+
+    /// The smooth piece `l` lies on (Thelen: slack up to l̃ = 1, exponential above).
+    #[inline(always)]
+    pub fn piece(&self, l: f64) -> u8 {
+        match self {
+            Self::Table(_) => 0,
+            Self::Thelen { .. } => u8::from(l > 1.0),
+        }
+    }
+
+    /// A bound on how fast the curve's derivatives change relative to themselves per unit l̃
+    /// (Thelen: k_PE/ε0ᴹ); infinite for a table.
+    pub fn rate(&self) -> f64 {
+        match self {
+            Self::Table(_) => f64::INFINITY,
+            Self::Thelen { rate, .. } => *rate,
         }
     }
 }
@@ -496,28 +777,63 @@ impl ForceVelocity {
     /// g^ce and its first and second derivatives in ṽ (one division per branch).
     #[inline]
     pub fn evaluate2(&self, v: f64) -> (f64, f64, f64) {
+        let [g, d, d2, _] = self.evaluate3(v);
+        (g, d, d2)
+    }
+
+    /// g^ce and its first three derivatives in ṽ (NaN third for a table; see
+    /// [`TendonForceLength::evaluate3`]).
+    #[inline(always)]
+    pub fn evaluate3(&self, v: f64) -> [f64; 4] {
         match self {
-            Self::Table(c) => c.evaluate2(v),
+            Self::Table(c) => c.evaluate3(v),
             Self::Thelen {
                 shape,
                 max_lengthening_force,
             } => {
                 let af = *shape;
                 if v <= -1.0 {
-                    (0.0, 0.0, 0.0)
+                    [0.0; 4]
                 } else if v <= 0.0 {
                     // g = A_f (1 + v)/(A_f − v) = −A_f + A_f (1 + A_f)/(A_f − v).
                     let inv = 1.0 / (af - v);
                     let d = af * (af + 1.0) * inv * inv;
-                    (af * (1.0 + v) * inv, d, 2.0 * d * inv)
+                    let d2 = 2.0 * d * inv;
+                    [af * (1.0 + v) * inv, d, d2, 3.0 * d2 * inv]
                 } else {
                     // g = F_len − (F_len − 1)/(1 + c v).
                     let flen = *max_lengthening_force;
                     let c = (2.0 + 2.0 / af) / (flen - 1.0);
                     let inv = 1.0 / (1.0 + c * v);
                     let d = c * (flen - 1.0) * inv * inv;
-                    ((1.0 + c * flen * v) * inv, d, -2.0 * c * d * inv)
+                    let d2 = -2.0 * c * d * inv;
+                    [(1.0 + c * flen * v) * inv, d, d2, -3.0 * c * d2 * inv]
                 }
+            }
+        }
+    }
+
+    /// The smooth piece `v` lies on (Thelen: stalled at ṽ ≤ −1, shortening, lengthening).
+    #[inline(always)]
+    pub fn piece(&self, v: f64) -> u8 {
+        match self {
+            Self::Table(_) => 0,
+            Self::Thelen { .. } => u8::from(v > -1.0) + u8::from(v > 0.0),
+        }
+    }
+
+    /// A bound on how fast the curve's first three derivatives change relative to themselves
+    /// per unit ṽ within a piece (Thelen: g^(k) ∝ (A_f − ṽ)^{−k−1} shortening and
+    /// (1 + c ṽ)^{−k−1} lengthening, so 4/A_f and 4c); infinite for a table.
+    pub fn rate(&self) -> f64 {
+        match self {
+            Self::Table(_) => f64::INFINITY,
+            Self::Thelen {
+                shape,
+                max_lengthening_force,
+            } => {
+                let c = (2.0 + 2.0 / shape) / (max_lengthening_force - 1.0);
+                (4.0 / shape).max(4.0 * c)
             }
         }
     }
@@ -591,7 +907,7 @@ impl MuscleCurves {
         }
         Ok(Self {
             tendon: TendonForceLength::thelen(tendon_strain),
-            active: ActiveForceLength::Thelen { shape: kshape_active },
+            active: ActiveForceLength::thelen(kshape_active),
             passive: PassiveForceLength::thelen(kshape_passive, muscle_strain),
             velocity: ForceVelocity::Thelen {
                 shape: af,
@@ -643,5 +959,60 @@ impl MuscleCurves {
                 Ok((c, CurveSource::Delp1990 { fallbacks }))
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::exp;
+
+    fn ulps(a: f64, b: f64) -> u64 {
+        (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs()
+    }
+
+    #[test]
+    fn starting_logarithm_is_within_its_bound() {
+        let mut worst = 0.0f64;
+        for k in 0..=200_000 {
+            // [1, 25] (the toe's 1 + f/S) densely, then up to 1e300.
+            let y = if k <= 100_000 {
+                1.0 + 24.0 * k as f64 / 1e5
+            } else {
+                10f64.powf(3e-3 * (k - 100_000) as f64)
+            };
+            // Within 2e-14 plus the result's own rounding.
+            let ln = y.ln();
+            worst = worst.max((super::ln_start(y) - ln).abs() - ln * f64::EPSILON);
+        }
+        assert!(worst < 2e-14, "{worst:e}");
+        assert_eq!(super::ln_start(1.0), 0.0);
+    }
+
+    #[test]
+    fn inlined_exp_is_within_one_ulp_of_the_library_exp() {
+        let mut worst = 0;
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        for k in 0..2_000_000 {
+            // Uniform over the curves' arguments [−40, 40] and over the whole finite range.
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            let u = (seed >> 11) as f64 / (1u64 << 53) as f64;
+            let x = if k % 2 == 0 {
+                -40.0 + 80.0 * u
+            } else {
+                -745.0 + 1455.0 * u
+            };
+            worst = worst.max(ulps(exp(x), x.exp()));
+        }
+        assert!(worst <= 1, "worst {worst} ulp");
+        for x in [
+            0.0, -0.0, 1e-300, -1e-300, 1.0, -1.0, 708.9, -707.9, 709.7, -745.1, -1e9, 1e9,
+        ] {
+            assert!(ulps(exp(x), x.exp()) <= 1, "{x}");
+        }
+        assert!(exp(f64::NAN).is_nan());
+        assert_eq!(exp(f64::INFINITY), f64::INFINITY);
+        assert_eq!(exp(f64::NEG_INFINITY), 0.0);
     }
 }

@@ -10,7 +10,7 @@
 use sinew_core::Model;
 
 use crate::edits::MuscleEdits;
-use crate::musculotendon::{FiberState, HillError, Musculotendon, Status, Velocity};
+use crate::musculotendon::{FiberState, HillError, Musculotendon, Pending, Progress, Solution, Status, Velocity};
 
 /// The musculotendons of a model, in model order.
 #[derive(Clone, Debug, PartialEq)]
@@ -66,6 +66,48 @@ pub struct ForceLimits {
     /// Whether `fiber_length_at_min/max` hold a solution to start the next solve from (warm
     /// start: the same equilibrium in fewer iterations when consecutive calls are close).
     pub warm_start: bool,
+    /// The solves in progress during [`Self::compute`] (scratch space, allocated once).
+    lanes: Lanes,
+}
+
+/// One limit of one muscle whose solve is in progress.
+#[derive(Clone, Copy, Debug)]
+struct Lane {
+    muscle: usize,
+    /// f^max (else f^min).
+    max: bool,
+    solve: Pending,
+}
+
+/// [`ForceLimits::compute`]'s solves in progress, active (a > 0) and passive, with room for
+/// every muscle's (no allocation while computing; a clone keeps the room). Scratch space: it
+/// takes no part in equality.
+#[derive(Debug, Default)]
+struct Lanes {
+    active: Vec<Lane>,
+    passive: Vec<Lane>,
+}
+
+impl Lanes {
+    /// Room for `n` muscles: at most one active solve (f^max) and two passive ones each.
+    fn with_room(n: usize) -> Self {
+        Self {
+            active: Vec::with_capacity(n),
+            passive: Vec::with_capacity(2 * n),
+        }
+    }
+}
+
+impl Clone for Lanes {
+    fn clone(&self) -> Self {
+        Self::with_room(self.active.capacity())
+    }
+}
+
+impl PartialEq for Lanes {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 impl ForceLimits {
@@ -83,6 +125,7 @@ impl ForceLimits {
             previous_fiber_length: vec![0.0; n],
             has_previous: false,
             warm_start: false,
+            lanes: Lanes::with_room(n),
         }
     }
 
@@ -105,7 +148,14 @@ impl ForceLimits {
 
     /// f^min and f^max of every muscle at musculotendon lengths `lengths` (one per muscle, e.g.
     /// `MuscleGeometry::lengths`). With `dt = Some(Δt)` and a previous sample, the fibre velocity
-    /// follows eq 5; otherwise the limits are static. Allocates nothing.
+    /// follows eq 5; otherwise the limits are static. Allocates nothing. On an error (the first
+    /// muscle's in model order) the limits of the muscles before it are computed.
+    ///
+    /// The solves are batched: every muscle's two solves are begun, then the ones in progress
+    /// advance one iteration per round until all have converged. Each solve performs exactly the
+    /// operations of [`Musculotendon::force_limits`] (the same results, bit for bit), but
+    /// consecutive iterations of a round are independent, so the processor overlaps them
+    /// instead of waiting on one solve's chain of dependent operations at a time.
     pub fn compute(
         &mut self,
         hill: &HillModel,
@@ -115,39 +165,121 @@ impl ForceLimits {
     ) -> Result<(), HillError> {
         self.check_len("lengths", lengths.len())?;
         self.check_len("muscles", hill.len())?;
+        let mut lanes = std::mem::take(&mut self.lanes);
+        lanes.active.clear();
+        lanes.passive.clear();
+        // A no-op: the room is made once, and kept across calls and clones.
+        lanes.active.reserve(hill.len());
+        lanes.passive.reserve(2 * hill.len());
+        let result = match dt {
+            Some(dt) if self.has_previous => self.compute_with::<false>(hill, lengths, Some(dt), edits, &mut lanes),
+            _ => self.compute_with::<true>(hill, lengths, None, edits, &mut lanes),
+        };
+        self.lanes = lanes;
+        self.warm_start = result.is_ok();
+        result
+    }
+
+    /// [`Self::compute`] with eq 5 (`FIXED` false, `dt` given) or static (`FIXED`).
+    fn compute_with<const FIXED: bool>(
+        &mut self,
+        hill: &HillModel,
+        lengths: &[f64],
+        dt: Option<f64>,
+        edits: &MuscleEdits,
+        lanes: &mut Lanes,
+    ) -> Result<(), HillError> {
+        let mut error: Option<(usize, HillError)> = None;
         for (m, mt) in hill.muscles.iter().enumerate() {
             let velocity = match dt {
-                Some(dt) if self.has_previous => Velocity::FiniteDifference {
+                Some(dt) => Velocity::FiniteDifference {
                     previous_fiber_length: self.previous_fiber_length[m],
                     dt,
                 },
-                _ => Velocity::Static,
+                None => Velocity::Static,
             };
             let (g_lo, g_hi) = if self.warm_start {
                 (self.fiber_length_at_min[m], self.fiber_length_at_max[m])
             } else {
                 (f64::NAN, f64::NAN)
             };
-            // The same solutions as `Musculotendon::force_limits`, without building the
+            // The same solves as `Musculotendon::force_limits`, without building the
             // `FiberState`s (their pennation angle costs an `asin` each).
-            let (lo, hi) = match mt.limit_solutions(lengths[m], velocity, self.fatigue[m], g_lo, g_hi) {
-                Ok(s) => s,
-                Err(e) => {
-                    self.warm_start = false;
-                    return Err(e);
+            match mt.begin_limits::<FIXED>(lengths[m], velocity, self.fatigue[m], g_lo, g_hi) {
+                Ok((min, max)) => {
+                    for (progress, max) in [(min, false), (max, true)] {
+                        match progress {
+                            Progress::Done(s) => self.store(m, max, &s, mt, edits),
+                            Progress::Running(solve) => {
+                                let lane = Lane { muscle: m, max, solve };
+                                if solve.a > 0.0 {
+                                    lanes.active.push(lane);
+                                } else {
+                                    lanes.passive.push(lane);
+                                }
+                            }
+                        }
+                    }
                 }
-            };
-            let k = edits.factor(m);
-            let f0 = mt.max_isometric_force;
-            self.min[m] = k * (f0 * lo.normalized_tendon_force());
-            self.max[m] = k * (f0 * hi.normalized_tendon_force());
-            self.fiber_length_at_min[m] = lo.fiber_length();
-            self.fiber_length_at_max[m] = hi.fiber_length();
-            self.status_min[m] = lo.status;
-            self.status_max[m] = hi.status;
+                Err(e) => {
+                    error = Some((m, e));
+                    break;
+                }
+            }
         }
-        self.warm_start = true;
-        Ok(())
+        while !(lanes.active.is_empty() && lanes.passive.is_empty()) {
+            self.round::<true, FIXED>(hill, edits, &mut lanes.active, &mut error);
+            self.round::<false, FIXED>(hill, edits, &mut lanes.passive, &mut error);
+        }
+        match error {
+            Some((_, e)) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    /// One iteration of every solve in `lanes`: stores the converged ones and keeps the others.
+    /// An error is kept if it is the first muscle's so far.
+    fn round<const ACTIVE: bool, const FIXED: bool>(
+        &mut self,
+        hill: &HillModel,
+        edits: &MuscleEdits,
+        lanes: &mut Vec<Lane>,
+        error: &mut Option<(usize, HillError)>,
+    ) {
+        let mut kept = 0;
+        for i in 0..lanes.len() {
+            let lane = &mut lanes[i];
+            let (m, max) = (lane.muscle, lane.max);
+            let mt = &hill.muscles[m];
+            match mt.advance::<ACTIVE, FIXED>(&mut lane.solve) {
+                Ok(Some(s)) => self.store(m, max, &s, mt, edits),
+                Ok(None) => {
+                    lanes.swap(kept, i);
+                    kept += 1;
+                }
+                Err(e) => {
+                    if error.as_ref().is_none_or(|(e_m, _)| m < *e_m) {
+                        *error = Some((m, e));
+                    }
+                }
+            }
+        }
+        lanes.truncate(kept);
+    }
+
+    /// Stores a solution of muscle `m`'s f^max (`max`) or f^min.
+    #[inline]
+    fn store(&mut self, m: usize, max: bool, s: &Solution, mt: &Musculotendon, edits: &MuscleEdits) {
+        let force = edits.factor(m) * (mt.max_isometric_force * s.normalized_tendon_force());
+        if max {
+            self.max[m] = force;
+            self.fiber_length_at_max[m] = s.fiber_length();
+            self.status_max[m] = s.status;
+        } else {
+            self.min[m] = force;
+            self.fiber_length_at_min[m] = s.fiber_length();
+            self.status_min[m] = s.status;
+        }
     }
 
     /// Forward repetition (§5.3): stores, as l^m_prev for the next sample, the fibre length at

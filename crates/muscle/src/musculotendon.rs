@@ -18,12 +18,25 @@
 //! fibre length, `max(0.01 l^m_o, h / sin α_max)` with `cos α_max = 0.1`) it is normally > 0.
 //! A sign change is a guaranteed bracket, refined by Halley's method (the curves' first and
 //! second derivatives are analytic; cubic convergence) safeguarded by Newton steps and bisection
-//! (Numerical Recipes' `rtsafe`). The cold start is one Newton step from the upper end on eq 6
-//! written through the tendon's inverse, `x − (l^mt − l^t_s) + l^t_s ε(F(x)) = 0` with F the
-//! fibre force along the tendon (exact in the tendon's exponential toe), or a caller's guess
-//! ([`Musculotendon::equilibrium_from`], used at a > 0); the residual at `x_min` is evaluated
-//! only when an iterate needs the lower end. Iteration stops at |residual| ≤
-//! [`RESIDUAL_TOLERANCE`]·F0 or at f64 resolution of the bracket. When the residual is already
+//! (Numerical Recipes' `rtsafe`). The cold start is one Halley step (Newton's where Halley's
+//! correction is large) from the upper end on eq 6 written through the tendon's inverse,
+//! `G(x) = x − (l^mt − l^t_s) + l^t_s ε(F(x)) = 0` with F the fibre force along the tendon (exact
+//! in the tendon's exponential toe), or a caller's guess ([`Musculotendon::equilibrium_from`],
+//! used at a > 0); the residual at `x_min` is evaluated only when an iterate needs the lower end.
+//! Iteration stops at |residual| ≤ [`RESIDUAL_TOLERANCE`]·F0, at f64 resolution of the bracket,
+//! or with a *predicted stop*: when Taylor's bound on the residual after the step just computed,
+//! `|r + r' Δx + r'' Δx²/2| + M₃ |Δx|³/6` with M₃ a bound on |r'''| over the step (from the
+//! curves' analytic third derivatives, every term of the chain and product rules in absolute
+//! value: monotone terms within twice their value at the evaluated point, the step being small
+//! against their rates of change ([`MAX_PREDICTED_STEP`]), terms that change sign at their maxima
+//! or with a mean-value term), is within [`PREDICTED_TOLERANCE`] (a tenth of the tolerance), and
+//! the new point lies on the same smooth piece of every curve. The solution is then the new
+//! point, where only the tendon is evaluated (its force is exact there; the residual is bounded,
+//! not evaluated, which saves one evaluation of the fibre's curves per solve). Table (Delp)
+//! curves, and v^m = v^mt cos α, do not predict: their solves always stop on an evaluated
+//! residual. The state of a predicted stop ([`Musculotendon::equilibrium`],
+//! [`Musculotendon::force_limits`]) evaluates the fibre's curves there for its forces and its
+//! residual. When the residual is already
 //! negative at `x_min` — the musculotendon is too short for the fibre to balance the tendon above
 //! its minimum length, which includes every `l^mt ≤ l^t_s + x_min` — no equilibrium exists: the
 //! solution is the saturated state OpenSim also uses (fibre clamped at its minimum length,
@@ -31,8 +44,11 @@
 //! never hidden. A tendon at exactly its slack length with a fibre producing no force (a = 0 and
 //! the fibre shorter than its passive threshold) is the upper end of the bracket: the fibre is
 //! given all of `l^mt − l^t_s`, the tendon exactly its slack length (found from the upper end's
-//! curves alone, without iterating). [`Musculotendon::force_limits`] solves a = 1 and a = 0 from
-//! one evaluation of the upper end's curves (the residual is affine in a).
+//! curves alone, without iterating; the upper end's tendon is evaluated at strain exactly 0).
+//! [`Musculotendon::force_limits`] solves a = 1 and a = 0 from one evaluation of the upper end's
+//! curves (the residual is affine in a). The iteration is split into its start and single steps
+//! (`Musculotendon::begin`, `Musculotendon::advance`) so that [`crate::ForceLimits`] can
+//! advance the solves of all muscles in rounds (the same operations per solve, interleaved).
 
 use sinew_core::model::Muscle;
 
@@ -44,6 +60,18 @@ pub const MAX_PENNATION_COSINE: f64 = 0.1;
 pub const MIN_FIBER_LENGTH_FRACTION: f64 = 0.01;
 /// Residual (normalized by F0) at which the equilibrium iteration stops.
 pub const RESIDUAL_TOLERANCE: f64 = 1.0e-10;
+/// Bound on the residual (normalized by F0) at which a step is taken without evaluating eq 6
+/// after it (the predicted stop, see the module docs): a tenth of [`RESIDUAL_TOLERANCE`].
+pub const PREDICTED_TOLERANCE: f64 = 0.1 * RESIDUAL_TOLERANCE;
+/// Largest step of a predicted stop relative to the curves' scales: |Δx| times the bound on the
+/// relative rate of change of the residual's third-derivative terms, so that each factor of
+/// those terms changes by less than e^{0.2} ≈ 1.22 over the step (products of up to three such
+/// factors stay within the factor 2 the bound allows over their value at the evaluated point).
+pub const MAX_PREDICTED_STEP: f64 = 0.2;
+/// The pennation's rate of change along x, times x: with cos α = x/l^m, d ln|d^k(cos α)/dx^k|/dx
+/// is at most 1/x, 3/x, 5/x for k = 0, 1, 2 and, above x = h (where the third no longer changes
+/// sign), 7/x for k = 3 (`8x/(4x² − h²) − 7x/l²`); rounded up.
+const PENNATION_RATE: f64 = 7.5;
 /// Iteration cap of the safeguarded Newton method (bisection alone needs ≤ 60 to reach f64
 /// resolution on any bracket).
 pub const MAX_ITERATIONS: u32 = 200;
@@ -188,6 +216,17 @@ pub struct Musculotendon {
     inv_optimal_fiber_length: f64,
     inv_tendon_slack_length: f64,
     inv_max_fiber_velocity: f64,
+    /// g^ce(0), the force–velocity factor of a static fibre.
+    static_force_velocity: f64,
+    /// max |d⁴(cos α)/dx⁴| = 8.1/h⁴ (3 max|q'| with q(t) = (4t² − 1)/(1 + t²)^{7/2}, t = x/h,
+    /// max|q'| = 2.6872), 0 without pennation.
+    pennation_slack: f64,
+    /// [`crate::curves::ActiveForceLength::derivative_maxima`] (precomputed).
+    active_maxima: [f64; 3],
+    /// Bound (1/m) on the relative rate of change along x of the residual's third-derivative
+    /// terms from the tendon and the fibre's force–length curves (infinite when a curve is a
+    /// table: no predicted stop); the pennation's is `PENNATION_RATE`/x.
+    rate: f64,
 }
 
 /// The normalized curve values of eq 6 at one fibre projection x, and the residual split as
@@ -229,6 +268,61 @@ impl Point {
     }
 }
 
+/// What a point of the iteration adds for a predicted stop ([`Musculotendon::predicted`]):
+/// bounds on the residual's third derivative and the curves' smooth pieces.
+#[derive(Clone, Copy, Debug)]
+struct Third {
+    /// [`Musculotendon::third_bounds`].
+    bounds: [f64; 4],
+    /// [`Musculotendon::pieces`] at the point.
+    pieces: u8,
+}
+
+/// The ingredients of [`Third::bounds`]: the curves' values with their first three derivatives
+/// (in their own arguments), cos α with its first two x-derivatives, and 1/l^m.
+#[derive(Clone, Copy, Debug)]
+struct Ingredients {
+    tendon: [f64; 4],
+    passive: [f64; 4],
+    /// Zero when the active part was not computed.
+    active: [f64; 4],
+    /// g^ce and its derivatives in ṽ (only the value for a fixed speed).
+    velocity: [f64; 4],
+    cos: [f64; 3],
+    il: f64,
+    /// max |d⁴(cos α)/dx⁴| where d³(cos α)/dx³ may change sign or vary fast over a step
+    /// (x ≤ 1.1 h), else 0.
+    slack: f64,
+}
+
+/// A solve of eq 6 begun by [`Musculotendon::begin`] and not yet converged: its inputs and the
+/// state of the safeguarded iteration between two evaluations ([`Musculotendon::advance`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Pending {
+    l_mt: f64,
+    /// Activation × fatigue (> 0 for an active solve).
+    pub(crate) a: f64,
+    speed: Speed,
+    /// The next iterate (NaN: bisect).
+    x: f64,
+    lo: f64,
+    hi: f64,
+    /// The last step.
+    dx: f64,
+    /// [`Musculotendon::step_rate`] for `speed`.
+    rate: f64,
+    /// Whether the residual at `lo` is known to be positive.
+    lo_known: bool,
+    iterations: u32,
+}
+
+/// The state of a solve of eq 6: its solution, or an iteration to continue.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Progress {
+    Done(Solution),
+    Running(Pending),
+}
+
 /// [`Velocity`] prepared for one solve: 1/Δt for eq 5, and the force–velocity factor evaluated
 /// once where the speed does not depend on the fibre length.
 #[derive(Clone, Copy, Debug)]
@@ -256,6 +350,9 @@ pub(crate) struct Solution {
     /// Whether this is an equilibrium or the saturated state.
     pub(crate) status: Status,
     iterations: u32,
+    /// A predicted stop: x, l, v and f^t are exact, the fibre forces were not evaluated (NaN)
+    /// and `r` is the bound on the residual.
+    predicted: bool,
 }
 
 impl Solution {
@@ -271,6 +368,7 @@ impl Solution {
             r,
             status,
             iterations,
+            predicted: false,
         }
     }
 
@@ -328,6 +426,18 @@ impl Musculotendon {
         let min_projection = (min_fiber_length * min_fiber_length - thickness * thickness)
             .max(0.0)
             .sqrt();
+        let static_force_velocity = curves.velocity.evaluate2(0.0).0;
+        let active_maxima = curves.active.derivative_maxima();
+        // The tendon's strain and the normalized fibre length change at most at 1/l^t_s and
+        // 1/l^m_o per metre of x (the pennation's rate depends on x: see `predicted`).
+        let pennation_slack = if thickness > 0.0 {
+            8.1 / (thickness * thickness * thickness * thickness)
+        } else {
+            0.0
+        };
+        let rate = (curves.tendon.rate() / tendon_slack_length)
+            .max(curves.passive.rate() / optimal_fiber_length)
+            .max(curves.active.rate() / optimal_fiber_length);
         Ok(Self {
             name,
             max_isometric_force,
@@ -344,6 +454,10 @@ impl Musculotendon {
             inv_optimal_fiber_length: 1.0 / optimal_fiber_length,
             inv_tendon_slack_length: 1.0 / tendon_slack_length,
             inv_max_fiber_velocity: 1.0 / (max_contraction_velocity * optimal_fiber_length),
+            rate,
+            static_force_velocity,
+            pennation_slack,
+            active_maxima,
         })
     }
 
@@ -394,6 +508,7 @@ impl Musculotendon {
         }
     }
 
+    #[inline(always)]
     fn check_inputs(&self, l_mt: f64, activation: f64, velocity: Velocity, fatigue: f64) -> Result<(), HillError> {
         if !(l_mt.is_finite() && l_mt > 0.0) {
             return Err(self.invalid(format!("musculotendon length {l_mt} must be a positive number")));
@@ -429,13 +544,17 @@ impl Musculotendon {
     }
 
     /// The per-solve form of `velocity` (its `g^ce` evaluated once when it is constant).
+    #[inline(always)]
     fn speed(&self, velocity: Velocity) -> Speed {
         let fixed = |v: f64| Speed::Fixed {
             v,
             g: self.curves.velocity.evaluate2(v * self.inv_max_fiber_velocity).0,
         };
         match velocity {
-            Velocity::Static => fixed(0.0),
+            Velocity::Static => Speed::Fixed {
+                v: 0.0,
+                g: self.static_force_velocity,
+            },
             Velocity::Fiber(v) => fixed(v),
             Velocity::FiniteDifference {
                 previous_fiber_length,
@@ -448,59 +567,71 @@ impl Musculotendon {
         }
     }
 
-    /// The curves of eq 6 and their first two derivatives in the fibre projection x; the
-    /// active part only when `active`. One square root, one division (1/l^m) and one `exp`
-    /// per Thelen curve in use (a second division for eq 5's shortening or lengthening branch).
+    /// The curves of eq 6 and their first two derivatives in the fibre projection x, with the
+    /// active part only when `ACTIVE` (`FIXED`: the speed does not depend on the fibre length,
+    /// [`Speed::Fixed`]), and what a predicted stop needs ([`Third`]). One square root, one
+    /// division (1/l^m) and one `exp` per Thelen curve in use (a second division for eq 5's
+    /// shortening or lengthening branch).
     #[inline(always)]
-    fn point(&self, l_mt: f64, speed: Speed, x: f64, active: bool) -> Point {
+    fn point<const ACTIVE: bool, const FIXED: bool>(&self, l_mt: f64, speed: Speed, x: f64) -> (Point, Third) {
         let h2 = self.thickness_sq;
         let inv_lo = self.inv_optimal_fiber_length;
         let inv_lts = self.inv_tendon_slack_length;
-        let l = (x * x + h2).sqrt();
-        // cos α = x/l, d(cos α)/dx = h²/l³, d²(cos α)/dx² = −3 h² x/l⁵ (dl/dx = cos α).
-        let cos = if l > 0.0 {
-            let il = 1.0 / l;
+        let l2 = x * x + h2;
+        let l = l2.sqrt();
+        // cos α = x/l, d(cos α)/dx = h²/l³, d²(cos α)/dx² = −3 h² x/l⁵, d³(cos α)/dx³ =
+        // 3 h² (4x² − h²)/l⁷ = 3 (h²/l³)(5 cos² α − 1)/l² (dl/dx = cos α). 1/l as l/l² (the
+        // division runs alongside the square root instead of after it).
+        let (cos, il) = if l > 0.0 {
+            let il = l * (1.0 / l2);
             let c = x * il;
             let c1 = h2 * il * il * il;
-            [c, c1, -3.0 * c1 * c * il]
+            ([c, c1, -3.0 * c1 * c * il], il)
         } else {
-            [1.0, 0.0, 0.0]
+            ([1.0, 0.0, 0.0], 0.0)
         };
-        let (t, t1, t2) = self
-            .curves
-            .tendon
-            .evaluate2((l_mt - x - self.tendon_slack_length) * inv_lts);
+        let strain = (l_mt - x - self.tendon_slack_length) * inv_lts;
+        let tendon = self.curves.tendon.evaluate3(strain);
+        let [t, t1, t2, _] = tendon;
         // l̃ = l/l^m_o: dl̃/dx = cos α/l^m_o, d²l̃/dx² = (d cos α/dx)/l^m_o.
         let (n, n1, n2) = (l * inv_lo, cos[0] * inv_lo, cos[1] * inv_lo);
-        let (p, p1, p2) = self.curves.passive.evaluate2(n);
-        let v = match speed {
-            Speed::Fixed { v, .. } => v,
-            Speed::FiniteDifference { previous, inv_dt } => (l - previous) * inv_dt,
-            Speed::Musculotendon(vmt) => vmt * cos[0],
-        };
-        let fl_fv = if active {
-            let (f, f1, f2) = self.curves.active.evaluate2(n);
+        let passive = self.curves.passive.evaluate3(n);
+        let [p, p1, p2, _] = passive;
+        let (v, velocity) = if FIXED {
             match speed {
-                Speed::Fixed { g, .. } => [f * g, f1 * n1 * g, (f2 * n1 * n1 + f1 * n2) * g],
-                _ => {
-                    // ṽ = v/v^o and its x-derivatives: eq 5 has dv/dx = cos α/Δt; v^mt cos α
-                    // has dv/dx = v^mt d(cos α)/dx.
-                    let ivo = self.inv_max_fiber_velocity;
-                    let (w1, w2) = match speed {
-                        Speed::FiniteDifference { inv_dt, .. } => (cos[0] * inv_dt * ivo, cos[1] * inv_dt * ivo),
-                        Speed::Musculotendon(vmt) => (vmt * cos[1] * ivo, vmt * cos[2] * ivo),
-                        Speed::Fixed { .. } => (0.0, 0.0),
-                    };
-                    let (g, g1, g2) = self.curves.velocity.evaluate2(v * ivo);
-                    [
-                        f * g,
-                        f1 * n1 * g + f * g1 * w1,
-                        (f2 * n1 * n1 + f1 * n2) * g + 2.0 * f1 * n1 * g1 * w1 + f * (g2 * w1 * w1 + g1 * w2),
-                    ]
-                }
+                Speed::Fixed { v, g } => (v, [g, 0.0, 0.0, 0.0]),
+                _ => (f64::NAN, [f64::NAN; 4]),
             }
         } else {
-            [0.0; 3]
+            let v = match speed {
+                Speed::Fixed { v, .. } => v,
+                Speed::FiniteDifference { previous, inv_dt } => (l - previous) * inv_dt,
+                Speed::Musculotendon(vmt) => vmt * cos[0],
+            };
+            (v, self.curves.velocity.evaluate3(v * self.inv_max_fiber_velocity))
+        };
+        let (fl_fv, active) = if ACTIVE {
+            let active = self.curves.active.evaluate3(n);
+            let [f, f1, f2, _] = active;
+            let fl = [f, f1 * n1, f2 * n1 * n1 + f1 * n2];
+            let fl_fv = if FIXED {
+                let g = velocity[0];
+                [fl[0] * g, fl[1] * g, fl[2] * g]
+            } else {
+                // ṽ = v/v^o and its x-derivatives: eq 5 has dv/dx = cos α/Δt; v^mt cos α
+                // has dv/dx = v^mt d(cos α)/dx.
+                let [g, g1, g2, _] = velocity;
+                let (w1, w2) = self.velocity_derivatives(speed, cos);
+                let gv = [g, g1 * w1, g2 * w1 * w1 + g1 * w2];
+                [
+                    fl[0] * gv[0],
+                    fl[1] * gv[0] + fl[0] * gv[1],
+                    fl[2] * gv[0] + 2.0 * fl[1] * gv[1] + fl[0] * gv[2],
+                ]
+            };
+            (fl_fv, active)
+        } else {
+            ([0.0; 3], [0.0; 4])
         };
         let ft = [t, -t1 * inv_lts, t2 * inv_lts * inv_lts];
         let fpe = [p, p1 * n1, p2 * n1 * n1 + p1 * n2];
@@ -514,7 +645,7 @@ impl Musculotendon {
         };
         let pc = times_cos(fpe);
         let ac = times_cos(fl_fv);
-        Point {
+        let point = Point {
             x,
             l,
             cos: cos[0],
@@ -525,11 +656,270 @@ impl Musculotendon {
             fl_fv: fl_fv[0],
             r_passive: [ft[0] - pc[0], ft[1] - pc[1], ft[2] - pc[2]],
             r_active: [-ac[0], -ac[1], -ac[2]],
+            active: ACTIVE,
+        };
+        let ingredients = Ingredients {
+            tendon,
+            passive,
             active,
+            velocity,
+            cos,
+            il,
+            slack: if x > 1.1 * self.thickness {
+                0.0
+            } else {
+                self.pennation_slack
+            },
+        };
+        let third = Third {
+            bounds: self.third_bounds::<ACTIVE, FIXED>(&ingredients, speed),
+            pieces: self.pieces(strain, n, v * self.inv_max_fiber_velocity, !FIXED && ACTIVE),
+        };
+        (point, third)
+    }
+
+    /// The curves at the upper end of the bracket, x = `hi` = l^mt − l^t_s: the tendon exactly at
+    /// its slack length (evaluated at strain 0, from the left: no force, no stiffness), the
+    /// fibre as in [`Self::point`] (no third derivatives: the first guess uses two).
+    #[inline(always)]
+    fn upper_point<const ACTIVE: bool, const FIXED: bool>(&self, speed: Speed, hi: f64) -> Point {
+        let h2 = self.thickness_sq;
+        let inv_lo = self.inv_optimal_fiber_length;
+        let inv_lts = self.inv_tendon_slack_length;
+        let l2 = hi * hi + h2;
+        let l = l2.sqrt();
+        let cos = if l > 0.0 {
+            let il = l * (1.0 / l2);
+            let c = hi * il;
+            let c1 = h2 * il * il * il;
+            [c, c1, -3.0 * c1 * c * il]
+        } else {
+            [1.0, 0.0, 0.0]
+        };
+        let (t, t1, t2) = self.curves.tendon.evaluate2(0.0);
+        let (n, n1, n2) = (l * inv_lo, cos[0] * inv_lo, cos[1] * inv_lo);
+        let (p, p1, p2) = self.curves.passive.evaluate2(n);
+        let v = match speed {
+            Speed::Fixed { v, .. } => v,
+            Speed::FiniteDifference { previous, inv_dt } => (l - previous) * inv_dt,
+            Speed::Musculotendon(vmt) => vmt * cos[0],
+        };
+        let fl_fv = if ACTIVE {
+            let (f, f1, f2) = self.curves.active.evaluate2(n);
+            let fl = [f, f1 * n1, f2 * n1 * n1 + f1 * n2];
+            match speed {
+                Speed::Fixed { g, .. } if FIXED => [fl[0] * g, fl[1] * g, fl[2] * g],
+                _ => {
+                    let (g, g1, g2) = self.curves.velocity.evaluate2(v * self.inv_max_fiber_velocity);
+                    let (w1, w2) = self.velocity_derivatives(speed, cos);
+                    let gv = [g, g1 * w1, g2 * w1 * w1 + g1 * w2];
+                    [
+                        fl[0] * gv[0],
+                        fl[1] * gv[0] + fl[0] * gv[1],
+                        fl[2] * gv[0] + 2.0 * fl[1] * gv[1] + fl[0] * gv[2],
+                    ]
+                }
+            }
+        } else {
+            [0.0; 3]
+        };
+        let ft = [t, -t1 * inv_lts, t2 * inv_lts * inv_lts];
+        let fpe = [p, p1 * n1, p2 * n1 * n1 + p1 * n2];
+        let times_cos = |f: [f64; 3]| {
+            [
+                f[0] * cos[0],
+                f[1] * cos[0] + f[0] * cos[1],
+                f[2] * cos[0] + 2.0 * f[1] * cos[1] + f[0] * cos[2],
+            ]
+        };
+        let pc = times_cos(fpe);
+        let ac = times_cos(fl_fv);
+        Point {
+            x: hi,
+            l,
+            cos: cos[0],
+            v,
+            ft: t,
+            dft: ft[1],
+            fpe: p,
+            fl_fv: fl_fv[0],
+            r_passive: [ft[0] - pc[0], ft[1] - pc[1], ft[2] - pc[2]],
+            r_active: [-ac[0], -ac[1], -ac[2]],
+            active: ACTIVE,
         }
     }
 
-    fn state(&self, s: &Solution, l_mt: f64) -> FiberState {
+    /// [`Self::point`] with the active part and the speed's kind chosen at run time.
+    fn point_dyn(&self, l_mt: f64, speed: Speed, x: f64, active: bool) -> Point {
+        match (active, matches!(speed, Speed::Fixed { .. })) {
+            (true, true) => self.point::<true, true>(l_mt, speed, x).0,
+            (true, false) => self.point::<true, false>(l_mt, speed, x).0,
+            (false, true) => self.point::<false, true>(l_mt, speed, x).0,
+            (false, false) => self.point::<false, false>(l_mt, speed, x).0,
+        }
+    }
+
+    /// dṽ/dx and d²ṽ/dx² for a fibre-length dependent speed, from cos α and its derivatives.
+    #[inline(always)]
+    fn velocity_derivatives(&self, speed: Speed, cos: [f64; 3]) -> (f64, f64) {
+        let ivo = self.inv_max_fiber_velocity;
+        match speed {
+            Speed::FiniteDifference { inv_dt, .. } => (cos[0] * inv_dt * ivo, cos[1] * inv_dt * ivo),
+            Speed::Musculotendon(vmt) => (vmt * cos[1] * ivo, vmt * cos[2] * ivo),
+            Speed::Fixed { .. } => (0.0, 0.0),
+        }
+    }
+
+    /// The smooth pieces of the curves at tendon strain `strain`, normalized fibre length `n`
+    /// and normalized fibre velocity `vt` (the velocity's only when `with_velocity`: it depends
+    /// on the fibre length and the active part counts), packed in one byte: within the same
+    /// pieces the residual is C^∞ along the segment between two points.
+    #[inline(always)]
+    fn pieces(&self, strain: f64, n: f64, vt: f64, with_velocity: bool) -> u8 {
+        let c = &self.curves;
+        let k = c.tendon.piece(strain) | (c.passive.piece(n) << 2) | (c.active.piece(n) << 4);
+        if with_velocity {
+            k | (c.velocity.piece(vt) << 6)
+        } else {
+            k
+        }
+    }
+
+    /// Bound (1/m) on the relative rate of change along x of all third-derivative terms of the
+    /// residual, for `speed` (a fibre-length dependent speed adds the force–velocity curve's).
+    fn step_rate(&self, speed: Speed) -> f64 {
+        match speed {
+            Speed::Fixed { .. } => self.rate,
+            // dṽ/dx = cos α/(Δt v^o) ≤ 1/(Δt v^o).
+            Speed::FiniteDifference { inv_dt, .. } => self
+                .rate
+                .max(self.curves.velocity.rate() * inv_dt * self.inv_max_fiber_velocity),
+            // No predicted stop (see `third_bounds`).
+            Speed::Musculotendon(_) => f64::INFINITY,
+        }
+    }
+
+    /// The predicted stop: after the step `dx` from the evaluated point `p` (residual and
+    /// derivatives `r` at activation `a`), the solution at `p.x + dx` when Taylor's bound on its
+    /// residual, `|r + r' dx + r'' dx²/2| + M₃ |dx|³/6` with M₃ the bound on |r'''| over the
+    /// step ([`Self::third_bounds`]), is within [`PREDICTED_TOLERANCE`], the step is small
+    /// against the curves' scales (`rate`, [`MAX_PREDICTED_STEP`]) and the new point lies on the
+    /// same smooth pieces of every curve. Only the tendon is evaluated there (f^t); the fibre is
+    /// not.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn predicted<const ACTIVE: bool, const FIXED: bool>(
+        &self,
+        p: &Point,
+        third: &Third,
+        l_mt: f64,
+        speed: Speed,
+        a: f64,
+        r: [f64; 3],
+        dx: f64,
+        rate: f64,
+        iterations: u32,
+    ) -> Option<Solution> {
+        let adx = dx.abs();
+        let quadratic = (r[0] + dx * (r[1] + 0.5 * r[2] * dx)).abs();
+        // With pennation, cos α and its derivatives change at up to PENNATION_RATE/x.
+        let pennation = if self.thickness > 0.0 { PENNATION_RATE } else { 0.0 };
+        if !(quadratic <= PREDICTED_TOLERANCE
+            && adx * rate <= MAX_PREDICTED_STEP
+            && adx * pennation <= MAX_PREDICTED_STEP * p.x)
+        {
+            return None;
+        }
+        let [p3, a3, p4, a4] = third.bounds;
+        let bound = quadratic + (p3 + a * a3 + adx * (p4 + a * a4)) * adx * adx * adx * (1.0 / 3.0);
+        // (False for a NaN bound: a table curve's unknown third derivative.)
+        let within = bound <= PREDICTED_TOLERANCE;
+        if !within {
+            return None;
+        }
+        let x = p.x + dx;
+        let l = (x * x + self.thickness_sq).sqrt();
+        let strain = (l_mt - x - self.tendon_slack_length) * self.inv_tendon_slack_length;
+        let v = match speed {
+            Speed::Fixed { v, .. } => v,
+            Speed::FiniteDifference { previous, inv_dt } => (l - previous) * inv_dt,
+            Speed::Musculotendon(vmt) => vmt * (x / l),
+        };
+        let n = l * self.inv_optimal_fiber_length;
+        if self.pieces(strain, n, v * self.inv_max_fiber_velocity, !FIXED && ACTIVE) != third.pieces {
+            return None;
+        }
+        Some(Solution {
+            x,
+            l,
+            v,
+            ft: self.curves.tendon.evaluate3(strain)[0],
+            fpe: f64::NAN,
+            fl_fv: f64::NAN,
+            a,
+            r: bound,
+            status: Status::Equilibrium,
+            iterations,
+            predicted: true,
+        })
+    }
+
+    /// Bounds on |d³r/dx³| over a step `Δx` from the point of `t`, as `[p, a, p', a']`: the
+    /// passive part (with the tendon) is within `2 (p + |Δx| p')`, the active part (per unit
+    /// activation) within `2 (a + |Δx| a')`. Every term of the chain and product rules is taken
+    /// in absolute value. Terms of one sign that change monotonically along x (the tendon's and
+    /// the passive curve's exponentials, g^ce within a piece, cos α and its first two
+    /// derivatives) are taken at the point; the factor 2 covers their change over a step with
+    /// `rate |Δx|` ≤ [`MAX_PREDICTED_STEP`]. The active curve's derivatives, which cross zero,
+    /// are taken at their maxima over every length
+    /// ([`crate::curves::ActiveForceLength::derivative_maxima`]); d³(cos α)/dx³ changes sign at
+    /// x = h/2, so below x = 1.1 h it gets the mean-value term `|Δx| max|d⁴(cos α)/dx⁴|`
+    /// (p', a'), and the pennation's other terms are checked against `PENNATION_RATE`/x.
+    /// NaN or infinite when a curve is a table.
+    #[inline(always)]
+    fn third_bounds<const ACTIVE: bool, const FIXED: bool>(&self, t: &Ingredients, speed: Speed) -> [f64; 4] {
+        let inv_lo = self.inv_optimal_fiber_length;
+        let inv_lts = self.inv_tendon_slack_length;
+        let [c, c1, c2] = t.cos;
+        let c3 = (3.0 * c1 * (5.0 * c * c - 1.0) * t.il * t.il).abs();
+        let cos = [c, c1, c2, c3];
+        let (n1, n2, n3) = (c * inv_lo, c1 * inv_lo, c2 * inv_lo);
+        let tendon = (t.tendon[3] * inv_lts * inv_lts * inv_lts).abs();
+        let passive = abs_chain(t.passive, n1, n2, n3);
+        let p = tendon + abs_product(passive, cos)[3];
+        let p1 = passive[0] * t.slack;
+        if !ACTIVE {
+            return [p, 0.0, p1, 0.0];
+        }
+        let m = self.active_maxima;
+        let fl = abs_chain([t.active[0], m[0], m[1], m[2]], n1, n2, n3);
+        let fl_fv = if FIXED {
+            let g = t.velocity[0].abs();
+            [fl[0] * g, fl[1] * g, fl[2] * g, fl[3] * g]
+        } else {
+            // Eq 5 (a predicted stop is not tried with v^m = v^mt cos α, whose third derivative
+            // has the sign change of d³(cos α)/dx³).
+            let k = match speed {
+                Speed::FiniteDifference { inv_dt, .. } => inv_dt * self.inv_max_fiber_velocity,
+                _ => f64::NAN,
+            };
+            abs_product(fl, abs_chain(t.velocity, c * k, c1 * k, c2 * k))
+        };
+        [p, abs_product(fl_fv, cos)[3], p1, fl_fv[0] * t.slack]
+    }
+
+    /// The state at a solution; a predicted stop's fibre forces and residual are evaluated here.
+    fn state(&self, s: &Solution, l_mt: f64, speed: Speed) -> FiberState {
+        let s = &if s.predicted {
+            Solution::at(
+                &self.point_dyn(l_mt, speed, s.x, s.a > 0.0),
+                s.a,
+                s.status,
+                s.iterations,
+            )
+        } else {
+            *s
+        };
         let f0 = self.max_isometric_force;
         FiberState {
             fiber_length: s.l,
@@ -572,14 +962,23 @@ impl Musculotendon {
         guess: f64,
     ) -> Result<FiberState, HillError> {
         self.check_inputs(l_mt, activation, velocity, fatigue)?;
-        let s = self.solve(l_mt, activation * fatigue, self.speed(velocity), guess, &mut None)?;
-        Ok(self.state(&s, l_mt))
+        let speed = self.speed(velocity);
+        let a = activation * fatigue;
+        let mut upper = None;
+        let s = match (a > 0.0, matches!(speed, Speed::Fixed { .. })) {
+            (true, true) => self.solve::<true, true>(l_mt, a, speed, guess, &mut upper),
+            (true, false) => self.solve::<true, false>(l_mt, a, speed, guess, &mut upper),
+            (false, true) => self.solve::<false, true>(l_mt, a, speed, guess, &mut upper),
+            (false, false) => self.solve::<false, false>(l_mt, a, speed, guess, &mut upper),
+        }?;
+        Ok(self.state(&s, l_mt, speed))
     }
 
-    /// Eq 6 at `a` = activation × fatigue (inputs already checked), from the fibre length
-    /// `guess` when it lies in the bracket. `upper` caches the curves at the upper end of the
-    /// bracket (tendon at its slack length) between the a = 0 and a = 1 solves of one sample.
-    fn solve(
+    /// Eq 6 at `a` = activation × fatigue (inputs already checked; `ACTIVE` is `a > 0`, `FIXED`
+    /// whether `speed` is [`Speed::Fixed`]), from the fibre length `guess` when it lies in the
+    /// bracket. `upper` caches the curves at the upper end of the bracket (tendon at its slack
+    /// length) between the a = 0 and a = 1 solves of one sample.
+    fn solve<const ACTIVE: bool, const FIXED: bool>(
         &self,
         l_mt: f64,
         a: f64,
@@ -587,105 +986,175 @@ impl Musculotendon {
         guess: f64,
         upper: &mut Option<Point>,
     ) -> Result<Solution, HillError> {
-        let active = a > 0.0;
-        let mut lo = self.min_projection;
-        let mut hi = l_mt - self.tendon_slack_length;
+        match self.begin::<ACTIVE, FIXED>(l_mt, a, speed, guess, upper)? {
+            Progress::Done(s) => Ok(s),
+            Progress::Running(mut p) => self.finish::<ACTIVE, FIXED>(&mut p),
+        }
+    }
+
+    /// Iterates a solve begun by [`Self::begin`] to its solution.
+    fn finish<const ACTIVE: bool, const FIXED: bool>(&self, p: &mut Pending) -> Result<Solution, HillError> {
+        loop {
+            if let Some(s) = self.advance::<ACTIVE, FIXED>(p)? {
+                return Ok(s);
+            }
+        }
+    }
+
+    /// The start of [`Self::solve`]: the bracket, the saturated case, and the first iterate (a
+    /// guess in the bracket or the cold start from the upper end, which may already be the
+    /// root); the iteration itself is [`Self::advance`], one evaluation of eq 6 per call.
+    #[inline(always)]
+    fn begin<const ACTIVE: bool, const FIXED: bool>(
+        &self,
+        l_mt: f64,
+        a: f64,
+        speed: Speed,
+        guess: f64,
+        upper: &mut Option<Point>,
+    ) -> Result<Progress, HillError> {
+        let a = if ACTIVE { a } else { 0.0 };
+        let lo = self.min_projection;
+        let hi = l_mt - self.tendon_slack_length;
         if hi <= lo {
-            let p = self.point(l_mt, speed, lo, active);
-            return Ok(Solution::at(&p, a, Status::FiberAtMinimumLength, 0));
+            let p = self.point::<ACTIVE, FIXED>(l_mt, speed, lo).0;
+            return Ok(Progress::Done(Solution::at(&p, a, Status::FiberAtMinimumLength, 0)));
         }
         // A guess is used only when a > 0: at a = 0 the upper end is cheap (no active force),
         // often the root itself (a fibre below its passive threshold with a slack tendon, where
         // the residual vanishes only at the end of the bracket and iterates from inside crawl
         // towards it), and otherwise gives a first iterate as good as a neighbour's solution.
-        let x_guess = if active {
+        let x_guess = if ACTIVE && guess > 0.0 {
             (guess * guess - self.thickness_sq).sqrt()
         } else {
             f64::NAN
         };
-        let mut x = if x_guess > lo && x_guess < hi {
+        let x = if x_guess > lo && x_guess < hi {
             x_guess
         } else {
-            let up = match *upper {
-                Some(p) if p.active || !active => p,
-                _ => {
-                    let p = self.point(l_mt, speed, hi, active);
-                    *upper = Some(p);
-                    p
-                }
+            let up: &Point = match upper {
+                Some(p) if p.active || !ACTIVE => p,
+                _ => upper.insert(self.upper_point::<ACTIVE, FIXED>(speed, hi)),
             };
-            match self.first_guess(&up, a, lo, hi)? {
+            match self.first_guess(up, a, lo, hi)? {
                 Some(x) => x,
-                None => return Ok(Solution::at(&up, a, Status::Equilibrium, 0)),
+                None => return Ok(Progress::Done(Solution::at(up, a, Status::Equilibrium, 0))),
             }
         };
         // r(hi) ≤ 0 is known; r(lo) > 0 is checked only when an iterate needs it (a negative
         // r(lo) means no equilibrium above the minimum fibre length).
-        let mut lo_known = false;
-        let mut dx = f64::INFINITY;
-        for it in 1..=MAX_ITERATIONS {
-            if !(x > lo && x < hi) {
-                if !lo_known {
-                    let p_lo = self.point(l_mt, speed, lo, active);
-                    let r_lo = p_lo.residual(a)[0];
-                    if r_lo < 0.0 || !r_lo.is_finite() {
-                        return Ok(Solution::new(&p_lo, a, r_lo, Status::FiberAtMinimumLength, it));
-                    }
-                    if r_lo <= RESIDUAL_TOLERANCE {
-                        return Ok(Solution::new(&p_lo, a, r_lo, Status::Equilibrium, it));
-                    }
-                    lo_known = true;
-                }
-                dx = 0.5 * (hi - lo);
-                x = lo + dx;
-            }
-            let p = self.point(l_mt, speed, x, active);
-            let [r, dr, d2r] = p.residual(a);
-            if r.abs() <= RESIDUAL_TOLERANCE || (lo_known && hi - lo <= 4.0 * f64::EPSILON * hi) {
-                // Converged, or the bracket is at f64 resolution around the root.
-                return Ok(Solution::new(&p, a, r, Status::Equilibrium, it));
-            }
-            if r > 0.0 {
-                lo = x;
-                lo_known = true;
-            } else {
-                hi = x;
-            }
-            // Halley's step −2 r r'/(2 r'² − r r'') (cubic convergence; Newton's −r/r' where the
-            // correction is large), safeguarded: bisect (at the top of the loop) when the step
-            // leaves the bracket or does not halve the step before last (Numerical Recipes'
-            // rtsafe).
-            let dx_old = std::mem::replace(&mut dx, step(r, dr, d2r));
-            if !(x + dx > lo && x + dx < hi) && dr < 0.0 {
-                // Halley's step left the bracket: Newton's is shorter (or bisect).
-                dx = -r / dr;
-            }
-            let x_new = x + dx;
-            if x_new == x {
-                return Ok(Solution::new(&p, a, r, Status::Equilibrium, it));
-            }
-            x = if dx.is_finite() && (!lo_known || 2.0 * dx.abs() <= dx_old.abs()) {
-                x_new
-            } else {
-                f64::NAN
-            };
+        Ok(Progress::Running(Pending {
+            l_mt,
+            a,
+            speed,
+            x,
+            lo,
+            hi,
+            dx: f64::INFINITY,
+            rate: self.step_rate(speed),
+            lo_known: false,
+            iterations: 0,
+        }))
+    }
+
+    /// One iteration of a solve begun by [`Self::begin`]: evaluates eq 6 at the current iterate
+    /// and returns the solution, or takes the safeguarded step and returns `None`.
+    #[inline(always)]
+    pub(crate) fn advance<const ACTIVE: bool, const FIXED: bool>(
+        &self,
+        state: &mut Pending,
+    ) -> Result<Option<Solution>, HillError> {
+        let Pending {
+            l_mt,
+            a,
+            speed,
+            mut x,
+            mut lo,
+            mut hi,
+            mut dx,
+            rate,
+            mut lo_known,
+            iterations,
+        } = *state;
+        let it = iterations + 1;
+        if it > MAX_ITERATIONS {
+            return Err(HillError::NotConverged {
+                muscle: self.name.clone(),
+                residual: self.point::<ACTIVE, FIXED>(l_mt, speed, x).0.residual(a)[0],
+            });
         }
-        Err(HillError::NotConverged {
-            muscle: self.name.clone(),
-            residual: self.point(l_mt, speed, x, active).residual(a)[0],
-        })
+        if !(x > lo && x < hi) {
+            if !lo_known {
+                let p_lo = self.point::<ACTIVE, FIXED>(l_mt, speed, lo).0;
+                let r_lo = p_lo.residual(a)[0];
+                if r_lo < 0.0 || !r_lo.is_finite() {
+                    return Ok(Some(Solution::new(&p_lo, a, r_lo, Status::FiberAtMinimumLength, it)));
+                }
+                if r_lo <= RESIDUAL_TOLERANCE {
+                    return Ok(Some(Solution::new(&p_lo, a, r_lo, Status::Equilibrium, it)));
+                }
+                lo_known = true;
+            }
+            dx = 0.5 * (hi - lo);
+            x = lo + dx;
+        }
+        let (p, third) = self.point::<ACTIVE, FIXED>(l_mt, speed, x);
+        let [r, dr, d2r] = p.residual(a);
+        if r.abs() <= RESIDUAL_TOLERANCE || (lo_known && hi - lo <= 4.0 * f64::EPSILON * hi) {
+            // Converged, or the bracket is at f64 resolution around the root.
+            return Ok(Some(Solution::new(&p, a, r, Status::Equilibrium, it)));
+        }
+        if r > 0.0 {
+            lo = x;
+            lo_known = true;
+        } else {
+            hi = x;
+        }
+        // Halley's step −2 r r'/(2 r'² − r r'') (cubic convergence; Newton's −r/r' where the
+        // correction is large), safeguarded: bisect (at the top of the next iteration) when the
+        // step leaves the bracket or does not halve the step before last (Numerical Recipes'
+        // rtsafe).
+        let dx_old = std::mem::replace(&mut dx, step(r, dr, d2r));
+        if !(x + dx > lo && x + dx < hi) && dr < 0.0 {
+            // Halley's step left the bracket: Newton's is shorter (or bisect).
+            dx = -r / dr;
+        }
+        let x_new = x + dx;
+        if x_new == x {
+            return Ok(Some(Solution::new(&p, a, r, Status::Equilibrium, it)));
+        }
+        let take = dx.is_finite() && (!lo_known || 2.0 * dx.abs() <= dx_old.abs());
+        if take
+            && x_new > lo
+            && x_new < hi
+            && let Some(s) = self.predicted::<ACTIVE, FIXED>(&p, &third, l_mt, speed, a, [r, dr, d2r], dx, rate, it)
+        {
+            return Ok(Some(s));
+        }
+        *state = Pending {
+            x: if take { x_new } else { f64::NAN },
+            lo,
+            hi,
+            dx,
+            lo_known,
+            iterations: it,
+            ..*state
+        };
+        Ok(None)
     }
 
     /// The cold-start first iterate from the curves `up` at the upper end `hi` (tendon at its
     /// slack length): `None` when the upper end is already a root. Else, for a tendon with a
-    /// closed-form inverse ε(f), one Newton step from `hi` on eq 6 written as
+    /// closed-form inverse ε(f), one Halley step from `hi` on eq 6 written as
     /// `G(x) = x − hi + l^t_s ε(F(x)) = 0`, F the fibre force along the tendon: the tendon
     /// stretched to carry the upper end's fibre force F(hi) as it changes along the stretch
-    /// (to first order), `hi − G/G'` with `G' = 1 + l^t_s ε'(F) F'(hi)`. In this form the
-    /// tendon's toe is exact, so the step is off only by the fibre curves' curvature over the
-    /// tendon's stretch. When `G'` is small (a fibre force falling steeply with length) the
-    /// zeroth-order guess `hi − G` (the tendon carrying F(hi)) is used. A table tendon takes a
-    /// Newton step on the residual.
+    /// (to second order; `G' = 1 + l^t_s ε'(F) F'`, `G'' = l^t_s (ε''(F) F'² + ε'(F) F'')`;
+    /// Newton's step where Halley's correction is large). In this form the tendon's toe is
+    /// exact, so the step is off only by the fibre curves' variation over the tendon's stretch.
+    /// When `G'` is small (a fibre force falling steeply with length) or the step leaves the
+    /// bracket, the zeroth-order guess `hi − G` (the tendon carrying F(hi)) is used. A table
+    /// tendon takes a Newton step on the residual.
+    #[inline(always)]
     fn first_guess(&self, up: &Point, a: f64, lo: f64, hi: f64) -> Result<Option<f64>, HillError> {
         // Upper end: tendon at its slack length, r = −(fibre force)·cos α ≤ 0.
         let [r, dr, _] = up.residual(a);
@@ -700,21 +1169,33 @@ impl Musculotendon {
             });
         }
         let lts = self.tendon_slack_length;
-        Ok(Some(match self.curves.tendon.closed_form_strain_and_compliance(-r) {
-            Some((strain, compliance)) => {
+        let d2r = up.r_passive[2] + a * up.r_active[2];
+        Ok(Some(match self.curves.tendon.closed_form_inverse2(-r) {
+            Some([strain, compliance, dcompliance]) => {
                 // F = f^t_o − r, so F' = d f^t_o/dx − r'.
-                let g1 = 1.0 + lts * compliance * (up.dft - dr);
-                let x = hi - lts * strain / g1;
-                if g1 >= 0.5 && x > lo { x } else { hi - lts * strain }
+                let f1 = up.dft - dr;
+                let f2 = -d2r;
+                let g = lts * strain;
+                let g1 = 1.0 + lts * compliance * f1;
+                let g2 = lts * (dcompliance * f1 * f1 + compliance * f2);
+                // Halley's step on G where its correction to Newton's is at most a factor of 2
+                // (as in the iteration's `step`), else Newton's; one division either way.
+                let (num, den) = if (g * g2).abs() <= g1 * g1 {
+                    (2.0 * g * g1, 2.0 * g1 * g1 - g * g2)
+                } else {
+                    (g, g1)
+                };
+                let x = hi - num / den;
+                if g1 >= 0.5 && x > lo && x < hi { x } else { hi - g }
             }
             None if dr < 0.0 => hi - r / dr,
             None => 0.5 * (lo + hi),
         }))
     }
 
-    /// Eq 7 at one sample (inputs already checked but for the velocity's): the a = 0 (f^min)
-    /// and a = f^N (f^max) solutions, from the fibre lengths `guess_min` and `guess_max` when
-    /// they lie in the bracket, sharing the curves at the bracket's upper end.
+    /// Eq 7 at one sample: the a = 0 (f^min) and a = f^N (f^max) solutions, from the fibre
+    /// lengths `guess_min` and `guess_max` when they lie in the bracket, sharing the curves at
+    /// the bracket's upper end.
     pub(crate) fn limit_solutions(
         &self,
         l_mt: f64,
@@ -723,12 +1204,59 @@ impl Musculotendon {
         guess_min: f64,
         guess_max: f64,
     ) -> Result<(Solution, Solution), HillError> {
+        if matches!(velocity, Velocity::Static | Velocity::Fiber(_)) {
+            self.limits_for::<true>(l_mt, velocity, fatigue, guess_min, guess_max)
+        } else {
+            self.limits_for::<false>(l_mt, velocity, fatigue, guess_min, guess_max)
+        }
+    }
+
+    /// [`Self::limit_solutions`] for a velocity of kind `FIXED` (independent of the fibre
+    /// length).
+    fn limits_for<const FIXED: bool>(
+        &self,
+        l_mt: f64,
+        velocity: Velocity,
+        fatigue: f64,
+        guess_min: f64,
+        guess_max: f64,
+    ) -> Result<(Solution, Solution), HillError> {
+        let (min, max) = self.begin_limits::<FIXED>(l_mt, velocity, fatigue, guess_min, guess_max)?;
+        let max = match max {
+            Progress::Done(s) => s,
+            Progress::Running(mut p) if p.a > 0.0 => self.finish::<true, FIXED>(&mut p)?,
+            Progress::Running(mut p) => self.finish::<false, FIXED>(&mut p)?,
+        };
+        let min = match min {
+            Progress::Done(s) => s,
+            Progress::Running(mut p) => self.finish::<false, FIXED>(&mut p)?,
+        };
+        Ok((min, max))
+    }
+
+    /// The start of eq 7's two solves, `(f^min, f^max)`, each done or to be iterated with
+    /// [`Self::advance`] (`ACTIVE` as the pending solve's `a > 0`; the f^min solve is passive).
+    /// `FIXED` must be whether `velocity` is independent of the fibre length (static or given).
+    #[inline(always)]
+    pub(crate) fn begin_limits<const FIXED: bool>(
+        &self,
+        l_mt: f64,
+        velocity: Velocity,
+        fatigue: f64,
+        guess_min: f64,
+        guess_max: f64,
+    ) -> Result<(Progress, Progress), HillError> {
         self.check_inputs(l_mt, 1.0, velocity, fatigue)?;
         let speed = self.speed(velocity);
+        debug_assert_eq!(FIXED, matches!(speed, Speed::Fixed { .. }));
         let mut upper = None;
-        // a = 1 first: its upper-end curves include the active part, which a = 0 ignores.
-        let max = self.solve(l_mt, fatigue, speed, guess_max, &mut upper)?;
-        let min = self.solve(l_mt, 0.0, speed, guess_min, &mut upper)?;
+        // a = f^N first: its upper-end curves include the active part, which a = 0 ignores.
+        let max = if fatigue > 0.0 {
+            self.begin::<true, FIXED>(l_mt, fatigue, speed, guess_max, &mut upper)?
+        } else {
+            self.begin::<false, FIXED>(l_mt, 0.0, speed, guess_max, &mut upper)?
+        };
+        let min = self.begin::<false, FIXED>(l_mt, 0.0, speed, guess_min, &mut upper)?;
         Ok((min, max))
     }
 
@@ -741,7 +1269,8 @@ impl Musculotendon {
         fatigue: f64,
     ) -> Result<(FiberState, FiberState), HillError> {
         let (min, max) = self.limit_solutions(l_mt, velocity, fatigue, f64::NAN, f64::NAN)?;
-        Ok((self.state(&min, l_mt), self.state(&max, l_mt)))
+        let speed = self.speed(velocity);
+        Ok((self.state(&min, l_mt, speed), self.state(&max, l_mt, speed)))
     }
 
     /// The fibre length at which the tendon carries `tendon_force` (N) at musculotendon length
@@ -777,7 +1306,7 @@ impl Musculotendon {
         self.check_inputs(l_mt, 0.0, velocity, fatigue)?;
         let l = self.fiber_length_for_force(l_mt, tendon_force)?;
         let x = (l * l - self.thickness_sq).max(0.0).sqrt();
-        let p = self.point(l_mt, self.speed(velocity), x, true);
+        let p = self.point_dyn(l_mt, self.speed(velocity), x, true);
         let denom = p.fl_fv * fatigue;
         if denom.is_nan() || denom <= 0.0 || p.cos <= 0.0 {
             return Err(HillError::NoActiveForce {
@@ -804,4 +1333,33 @@ fn step(r: f64, dr: f64, d2r: f64) -> f64 {
     } else {
         f64::NAN
     }
+}
+
+/// Bounds on the absolute values of f(n(x)) and its first three x-derivatives from bounds (or
+/// values) `f` of f and its first three derivatives and n's x-derivatives `n1`, `n2`, `n3`: the
+/// chain rule's terms in absolute value, `|f⁽³⁾ n1³| + 3 |f⁽²⁾ n1 n2| + |f⁽¹⁾ n3|` for the third.
+#[inline(always)]
+fn abs_chain(f: [f64; 4], n1: f64, n2: f64, n3: f64) -> [f64; 4] {
+    let (f0, f1, f2, f3) = (f[0].abs(), f[1].abs(), f[2].abs(), f[3].abs());
+    let (n1, n2, n3) = (n1.abs(), n2.abs(), n3.abs());
+    [
+        f0,
+        f1 * n1,
+        f2 * n1 * n1 + f1 * n2,
+        f3 * n1 * n1 * n1 + 3.0 * f2 * n1 * n2 + f1 * n3,
+    ]
+}
+
+/// Bounds on the absolute values of a product f g and its first three derivatives from bounds
+/// (or values) of the factors' (Leibniz's terms in absolute value).
+#[inline(always)]
+fn abs_product(f: [f64; 4], g: [f64; 4]) -> [f64; 4] {
+    let (f0, f1, f2, f3) = (f[0].abs(), f[1].abs(), f[2].abs(), f[3].abs());
+    let (g0, g1, g2, g3) = (g[0].abs(), g[1].abs(), g[2].abs(), g[3].abs());
+    [
+        f0 * g0,
+        f1 * g0 + f0 * g1,
+        f2 * g0 + 2.0 * f1 * g1 + f0 * g2,
+        f3 * g0 + 3.0 * (f2 * g1 + f1 * g2) + f0 * g3,
+    ]
 }

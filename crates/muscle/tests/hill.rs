@@ -468,3 +468,121 @@ fn warm_start_gives_the_same_equilibrium() {
         }
     }
 }
+
+/// Every equilibrium meets the solver's tolerance, the predicted stops included (their state
+/// evaluates the residual at the point the stop predicted): every default-model muscle (Thelen
+/// curves) over lengths, activations and velocity treatments, statically, at given fibre
+/// speeds and with eq 5 around the static solution.
+#[test]
+fn every_equilibrium_meets_the_residual_tolerance() {
+    use sinew_muscle::musculotendon::RESIDUAL_TOLERANCE;
+    let hill = HillModel::new(&default_model()).unwrap();
+    let (mut solved, mut worst) = (0, 0.0f64);
+    for mt in &hill.muscles {
+        let vo = mt.max_fiber_velocity();
+        for lmt in grid_lengths(mt).step_by(2) {
+            for a in [0.0, 0.01, 0.3, 0.7, 1.0] {
+                let st = mt.equilibrium(lmt, a, Velocity::Static, 1.0).unwrap();
+                let mut velocities = vec![Velocity::Static];
+                for kv in [-8, -3, -1, 1, 4, 12] {
+                    velocities.push(Velocity::Fiber(kv as f64 * 0.1 * vo));
+                }
+                for dl in [-0.02, -0.003, 0.0, 0.001, 0.01] {
+                    velocities.push(Velocity::FiniteDifference {
+                        previous_fiber_length: st.fiber_length + dl * mt.optimal_fiber_length,
+                        dt: 0.01,
+                    });
+                }
+                for vel in velocities {
+                    let s = mt.equilibrium(lmt, a, vel, 1.0).unwrap();
+                    if s.status == Status::Equilibrium {
+                        solved += 1;
+                        let r = s.residual.abs() / mt.max_isometric_force;
+                        worst = worst.max(r);
+                        assert!(
+                            r <= RESIDUAL_TOLERANCE,
+                            "{} lmt {lmt} a {a} {vel:?}: residual {r:e}",
+                            mt.name
+                        );
+                    }
+                }
+            }
+        }
+    }
+    eprintln!("{solved} equilibria, worst residual {worst:.2e} F0");
+    assert!(solved > 50_000);
+}
+
+/// The batched `ForceLimits::compute` performs each muscle's solves exactly as
+/// `Musculotendon::force_limits` does: the same limits, fibre lengths and statuses, bit for bit,
+/// statically and with eq 5, fresh and fatigued (a fully fatigued fibre has a passive f^max solve),
+/// with strength edits.
+#[test]
+fn batched_limits_equal_the_per_muscle_solves() {
+    let model = default_model();
+    let plan = GeometryPlan::new(&model).unwrap();
+    let mut geo = MuscleGeometry::new(&model, &plan);
+    let hill = HillModel::new(&model).unwrap();
+    let mut edits = MuscleEdits::for_model(&model);
+    edits.scale_muscle(&model, "glut_med1_r", 1.7).unwrap();
+    let mut limits = ForceLimits::new(&hill);
+    for (k, f) in limits.fatigue.iter_mut().enumerate() {
+        *f = [1.0, 0.6, 0.0][k % 3];
+    }
+    for pose in 0..4 {
+        let mut q = model.default_coordinates();
+        for (name, v) in [
+            ("hip_flexion_r", 0.3),
+            ("knee_angle_r", -0.6),
+            ("ankle_angle_r", 0.15),
+            ("hip_flexion_l", -0.2),
+            ("knee_angle_l", -0.1),
+            ("ankle_angle_l", -0.2),
+        ] {
+            if let Some(i) = model.coordinate_index(name) {
+                q[i] = v * (pose as f64 - 1.3);
+            }
+        }
+        model.apply_couplers(&mut q);
+        geo.update(&model, &plan, &q);
+        for eq5 in [false, true] {
+            let dt = 0.01;
+            if eq5 {
+                let forces: Vec<f64> = limits.max.iter().map(|f| 0.4 * f).collect();
+                let earlier: Vec<f64> = geo.lengths.iter().map(|l| l * 1.002).collect();
+                limits.accept_forces(&hill, &earlier, &forces, &edits).unwrap();
+            } else {
+                limits.has_previous = false;
+            }
+            limits.warm_start = false;
+            limits.compute(&hill, &geo.lengths, Some(dt), &edits).unwrap();
+            for (m, mt) in hill.muscles.iter().enumerate() {
+                let velocity = if eq5 {
+                    Velocity::FiniteDifference {
+                        previous_fiber_length: limits.previous_fiber_length[m],
+                        dt,
+                    }
+                } else {
+                    Velocity::Static
+                };
+                let (lo, hi) = mt.force_limits(geo.lengths[m], velocity, limits.fatigue[m]).unwrap();
+                let k = edits.factor(m);
+                assert_eq!(limits.min[m], k * lo.tendon_force, "{} f^min", mt.name);
+                assert_eq!(limits.max[m], k * hi.tendon_force, "{} f^max", mt.name);
+                assert_eq!(limits.fiber_length_at_min[m], lo.fiber_length);
+                assert_eq!(limits.fiber_length_at_max[m], hi.fiber_length);
+                assert_eq!((limits.status_min[m], limits.status_max[m]), (lo.status, hi.status));
+                if limits.fatigue[m] == 0.0 {
+                    assert_eq!(limits.max[m], limits.min[m]);
+                }
+            }
+            // A warm start reaches the same limits.
+            let cold = (limits.min.clone(), limits.max.clone());
+            limits.compute(&hill, &geo.lengths, Some(dt), &edits).unwrap();
+            for (m, mt) in hill.muscles.iter().enumerate() {
+                let tol = 1e-8 * mt.max_isometric_force * edits.factor(m).max(1.0);
+                assert!((limits.min[m] - cold.0[m]).abs() <= tol && (limits.max[m] - cold.1[m]).abs() <= tol);
+            }
+        }
+    }
+}
