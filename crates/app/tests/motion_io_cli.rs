@@ -248,14 +248,11 @@ fn bad_input_is_a_one_line_error() {
     );
     let bvh = dir.join("walk.bvh");
     std::fs::write(&bvh, "HIERARCHY\n").unwrap();
-    assert_one_line_error(
-        &["import", s(&bvh), "--out", s(&out)],
-        "BVH import is not available yet",
-    );
+    assert_one_line_error(&["import", s(&bvh), "--out", s(&out)], "walk.bvh:1: file ends");
     for ext in ["gltf", "glb", "vrm"] {
         let f = dir.join(format!("a.{ext}"));
         std::fs::write(&f, "{}").unwrap();
-        assert_one_line_error(&["import", s(&f), "--out", s(&out)], "glTF import");
+        assert_one_line_error(&["import", s(&f), "--out", s(&out)], "invalid glTF JSON");
     }
     let nan = dir.join("nan.mot");
     std::fs::write(
@@ -278,9 +275,11 @@ fn bad_input_is_a_one_line_error() {
     assert_one_line_error(&["export", KICK, "--out", s(&mot), "--fps", "0"], "--fps");
     assert_one_line_error(&["export", KICK, "--out", s(&mot), "--fps", "NaN"], "--fps");
     assert_one_line_error(
-        &["export", KICK, "--out", s(&dir.join("a.gltf"))],
-        "glTF export is not available yet",
+        &["export", KICK, "--out", s(&dir.join("out.gltf")), "--degrees"],
+        "--degrees",
     );
+    assert_one_line_error(&["export", KICK, "--out", s(&mot), "--no-body"], "for glTF");
+    assert!(!dir.join("out.gltf").exists());
     assert_one_line_error(
         &["export", KICK, "--out", s(&dir.join("a.csv"))],
         "unknown motion format",

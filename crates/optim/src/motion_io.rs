@@ -106,9 +106,11 @@ pub fn sample_times(t_f: f64, fps: f64) -> Result<Vec<f64>, String> {
     Ok(times)
 }
 
-/// The project's spline motion sampled at `fps` over `[0, t_f]` (see the module doc) as a table
-/// of every model coordinate. `model` is the project's model.
-pub fn export_storage(project: &Project, model: &Model, fps: f64, degrees: bool) -> Result<Storage, String> {
+/// The project's spline motion sampled at `fps` over `[0, t_f]` (see the module doc): the times
+/// ([`sample_times`]) and, for each, every model coordinate in model order (radians and metres;
+/// the project's DOFs from the spline, the other independent coordinates at their defaults,
+/// dependent coordinates from their couplers). `model` is the project's model.
+pub fn sample_coordinates(project: &Project, model: &Model, fps: f64) -> Result<(Vec<f64>, Vec<Vec<f64>>), String> {
     let dofs = project
         .dof_indices(model)
         .map_err(|(f, m)| format!("field `{f}`: {m}"))?;
@@ -135,6 +137,13 @@ pub fn export_storage(project: &Project, model: &Model, fps: f64, degrees: bool)
         model.apply_couplers(&mut full);
         frames.push(full);
     }
+    Ok((times, frames))
+}
+
+/// The project's spline motion sampled at `fps` over `[0, t_f]` (see the module doc) as a table
+/// of every model coordinate. `model` is the project's model.
+pub fn export_storage(project: &Project, model: &Model, fps: f64, degrees: bool) -> Result<Storage, String> {
+    let (times, frames) = sample_coordinates(project, model, fps)?;
     trajectory_storage(model, &times, &frames, degrees)
 }
 

@@ -9,6 +9,11 @@
 //! (control points per DOF name and t_f), the solver settings and, once a command has run, its
 //! report. Floats round-trip bit for bit (serde_json's `float_roundtrip`).
 //!
+//! Optionally, `reference`: a dense reference trajectory θ_u for the closeness objective (paper
+//! eq 36), the user's motion at its own frames (`times` in seconds, increasing from 0, and per
+//! DOF name a value at each time), as `sinew import` writes it for captured motions. Projects
+//! without it (sketched ones, and files written before it existed) load as before.
+//!
 //! [`Project::load`] never panics: malformed JSON, a foreign file, unknown fields, unknown DOF
 //! or muscle names, wrong lengths, non-finite values and missing model files are
 //! [`ProjectError`]s naming the file, the line (and column where serde_json knows it) and the
@@ -150,6 +155,16 @@ pub struct PlantedSpec {
     pub right: Vec<[f64; 3]>,
 }
 
+/// A dense reference trajectory θ_u (see the module doc).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceTrajectory {
+    /// Frame times (s): at least 2, increasing, the first 0.
+    pub times: Vec<f64>,
+    /// For every DOF of the project, its value at each time.
+    pub values: ByDof<Vec<f64>>,
+}
+
 /// Solver settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -289,6 +304,9 @@ pub struct Project {
     pub planted: Option<Vec<PlantedSpec>>,
     /// The spline state x.
     pub spline: SplineState,
+    /// A dense reference trajectory for the closeness objective, when the motion was captured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reference: Option<ReferenceTrajectory>,
     /// Solver settings.
     #[serde(default)]
     pub solver: SolverSettings,
@@ -483,6 +501,7 @@ impl Project {
                 t_f: motion.t_f,
                 control: ByDof(Vec::new()),
             },
+            reference: None,
             solver: SolverSettings::default(),
             results: None,
         };
@@ -725,6 +744,23 @@ impl Project {
                 ));
             }
             check_finite(&field, c)?;
+        }
+        if let Some(r) = &self.reference {
+            check_finite("reference.times", &r.times)?;
+            if r.times.len() < 2 || r.times[0] != 0.0 || r.times.windows(2).any(|w| w[1] <= w[0]) {
+                return Err(invalid("reference.times", "needs at least 2 times, increasing from 0"));
+            }
+            let values = in_dof_order("reference.values", &self.dofs, &r.values)?;
+            for (d, v) in self.dofs.iter().zip(values) {
+                let field = format!("reference.values.{d}");
+                if v.len() != r.times.len() {
+                    return Err(invalid(
+                        field,
+                        format!("{} values for {} times", v.len(), r.times.len()),
+                    ));
+                }
+                check_finite(&field, v)?;
+            }
         }
         let s = &self.solver;
         if !(2..=MAX_SAMPLES).contains(&s.n_samples) {

@@ -1,0 +1,146 @@
+//! Least-squares spline fits of sampled trajectories: how a captured motion (a project's dense
+//! `reference`, or an import's fitted frames) becomes a [`SplineMotion`] with a given number of
+//! control points.
+//!
+//! Per DOF, the control points `c` minimize `Σᵢ (Σⱼ cⱼ Bⱼ(uᵢ) − yᵢ)² + ρ Σⱼ (cⱼ₋₁ − 2cⱼ + cⱼ₊₁)²`
+//! over the samples `(uᵢ, yᵢ)`, with a tiny ρ (1e-9 per sample per control point) that only
+//! decides where the samples leave a control point undetermined (more control points than the
+//! samples support). The normal equations are solved by Cholesky.
+
+use sinew_optim::bspline::CubicBasis;
+use sinew_optim::motion::SplineMotion;
+
+/// The motion with `control_points` per DOF that best fits `values[d][i]` at normalized times
+/// `u[i]` (in [0, 1]) in least squares (see the module doc), ending at `t_f` seconds.
+pub fn fit_samples(u: &[f64], values: &[Vec<f64>], control_points: usize, t_f: f64) -> Result<SplineMotion, String> {
+    let basis = CubicBasis::new(control_points)?;
+    let m = control_points;
+    if u.is_empty() {
+        return Err("no samples to fit".into());
+    }
+    if !(t_f.is_finite() && t_f > 0.0) {
+        return Err(format!("t_f must be a positive number of seconds, got {t_f}"));
+    }
+    if let Some(d) = values.iter().position(|v| v.len() != u.len()) {
+        return Err(format!("DOF {d} has {} samples for {} times", values[d].len(), u.len()));
+    }
+    if u.iter().any(|x| !x.is_finite()) || values.iter().flatten().any(|x| !x.is_finite()) {
+        return Err("a sample is not a finite number".into());
+    }
+    // Normal matrix, shared by every DOF.
+    let mut normal = vec![0.0; m * m];
+    let rows: Vec<_> = u.iter().map(|&x| basis.evaluate(x)).collect();
+    for at in &rows {
+        for a in 0..4 {
+            for b in 0..4 {
+                normal[(at.first + a) * m + at.first + b] += at.value[a] * at.value[b];
+            }
+        }
+    }
+    let rho = 1e-9 * (u.len() as f64 / m as f64).max(1.0);
+    for j in 1..m - 1 {
+        let idx = [j - 1, j, j + 1];
+        let w = [1.0, -2.0, 1.0];
+        for (a, &ia) in idx.iter().enumerate() {
+            for (b, &ib) in idx.iter().enumerate() {
+                normal[ia * m + ib] += rho * w[a] * w[b];
+            }
+        }
+    }
+    let factor = cholesky(&normal, m).ok_or("the spline fit is singular")?;
+    let mut control = Vec::with_capacity(values.len() * m);
+    for v in values {
+        let mut rhs = vec![0.0; m];
+        for (at, &y) in rows.iter().zip(v) {
+            for a in 0..4 {
+                rhs[at.first + a] += at.value[a] * y;
+            }
+        }
+        solve(&factor, &mut rhs, m);
+        control.extend_from_slice(&rhs);
+    }
+    Ok(SplineMotion {
+        control_points: m,
+        dofs: values.len(),
+        control,
+        t_f,
+    })
+}
+
+/// The lower Cholesky factor of a symmetric positive definite `a` (n × n, row-major).
+fn cholesky(a: &[f64], n: usize) -> Option<Vec<f64>> {
+    let mut l = vec![0.0; n * n];
+    for j in 0..n {
+        let mut d = a[j * n + j];
+        for k in 0..j {
+            d -= l[j * n + k] * l[j * n + k];
+        }
+        if !(d > 0.0 && d.is_finite()) {
+            return None;
+        }
+        let d = d.sqrt();
+        l[j * n + j] = d;
+        for i in j + 1..n {
+            let mut s = a[i * n + j];
+            for k in 0..j {
+                s -= l[i * n + k] * l[j * n + k];
+            }
+            l[i * n + j] = s / d;
+        }
+    }
+    Some(l)
+}
+
+/// Solves `L Lᵀ x = b` in place.
+fn solve(l: &[f64], b: &mut [f64], n: usize) {
+    for i in 0..n {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[i * n + k] * b[k];
+        }
+        b[i] = s / l[i * n + i];
+    }
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in i + 1..n {
+            s -= l[k * n + i] * b[k];
+        }
+        b[i] = s / l[i * n + i];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_spline_is_fitted_exactly_and_sparse_samples_stay_well_posed() {
+        // Samples of a spline come back as that spline.
+        let truth = SplineMotion {
+            control_points: 7,
+            dofs: 1,
+            control: vec![0.0, 1.0, -0.5, 2.0, 0.3, -1.0, 0.5],
+            t_f: 2.0,
+        };
+        let basis = truth.basis();
+        let u: Vec<f64> = (0..=50).map(|i| i as f64 / 50.0).collect();
+        let y: Vec<f64> = u
+            .iter()
+            .map(|&x| {
+                let (mut q, mut qd, mut qdd) = ([0.0], [0.0], [0.0]);
+                truth.evaluate(&basis, x, &mut q, &mut qd, &mut qdd);
+                q[0]
+            })
+            .collect();
+        let fit = fit_samples(&u, &[y], 7, 2.0).unwrap();
+        for (a, b) in fit.control.iter().zip(&truth.control) {
+            assert!((a - b).abs() < 1e-6, "{a} vs {b}");
+        }
+        // Two samples, ten control points: a straight line.
+        let fit = fit_samples(&[0.0, 1.0], &[vec![1.0, 3.0]], 10, 1.0).unwrap();
+        assert!((fit.control[0] - 1.0).abs() < 1e-6 && (fit.control[9] - 3.0).abs() < 1e-6);
+        assert!(fit_samples(&[0.0], &[vec![f64::NAN]], 6, 1.0).is_err());
+        assert!(fit_samples(&[0.0, 1.0], &[vec![1.0]], 6, 1.0).is_err());
+        assert!(fit_samples(&[0.0, 1.0], &[vec![1.0, 2.0]], 3, 1.0).is_err());
+    }
+}
