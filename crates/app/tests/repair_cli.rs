@@ -237,3 +237,68 @@ fn bad_input_is_a_one_line_error() {
     assert_eq!(code, Some(1), "{err}");
     assert!(err.lines().last().unwrap_or_default().contains("cannot write"), "{err}");
 }
+
+/// `--remove` and `--scale` are added to the project's edits, recorded in the written project
+/// and applied: removed muscles carry exactly zero force; an unknown name is an error naming
+/// the option.
+#[test]
+fn muscle_edits_on_the_command_line_are_applied_and_recorded() {
+    let dir = scratch("repair_edits");
+    let out = dir.join("edited.sinew.json");
+    let (code, _, err) = sinew(&[
+        "repair",
+        KICK,
+        "--out",
+        s(&out),
+        "--samples",
+        "6",
+        "--max-iterations",
+        "2",
+        "--remove",
+        "vasti_r",
+        "--scale",
+        "glut_max_r=0.5",
+    ]);
+    assert!(matches!(code, Some(0) | Some(2)), "{err}");
+    let written = Project::load(&out).unwrap();
+    let original = Project::load(Path::new(KICK)).unwrap();
+    let n = original.muscle_edits.len();
+    assert_eq!(written.muscle_edits[..n], original.muscle_edits[..]);
+    assert_eq!(
+        written.muscle_edits[n..],
+        [
+            MuscleEditSpec {
+                target: "vasti_r".into(),
+                scale: 0.0
+            },
+            MuscleEditSpec {
+                target: "glut_max_r".into(),
+                scale: 0.5
+            }
+        ]
+    );
+    let (project, model) = Project::load_with_model(&out).unwrap();
+    let (problem, motion) = project.to_problem(model.clone()).unwrap();
+    let vasti = &model.group("vasti_r").unwrap().muscles;
+    let glut = &model.group("glut_max_r").unwrap().muscles;
+    assert!(!vasti.is_empty() && !glut.is_empty());
+    for &m in vasti {
+        assert!(problem.body.edits.is_removed(m));
+    }
+    for &m in glut {
+        assert_eq!(problem.body.edits.factor(m), 0.5);
+    }
+    let mut ws = SampleWorkspace::new(&problem.body);
+    for i in 0..problem.n_samples {
+        problem.sample_k(&motion, i, &mut ws).unwrap();
+        for &m in vasti {
+            assert_eq!(ws.forces[m], 0.0, "sample {i}: {} pulls", model.muscles[m].name);
+        }
+    }
+    let (code, _, err) = sinew(&["repair", KICK, "--out", s(&out), "--remove", "nosuch"]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("--remove nosuch"), "{err}");
+    let (code, _, err) = sinew(&["repair", KICK, "--out", s(&out), "--scale", "vasti_r=-2"]);
+    assert_eq!(code, Some(2), "clap's usage error: {err}");
+    assert!(err.contains("--scale"), "{err}");
+}

@@ -7,6 +7,7 @@ mod import;
 mod inverse_dynamics;
 mod model_convert;
 mod model_info;
+mod muscle_edit_args;
 mod optimize;
 mod repair;
 mod static_optimization;

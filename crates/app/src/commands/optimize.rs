@@ -8,11 +8,13 @@
 //!
 //! Objectives (`--objective`):
 //! - `effort`: ∫ Σ (f/f^max)² dt (eq 35).
-//! - `closeness`: ∫ Δθᵀ M Δθ dt (eqs 36–37) against θ_u = the smoothest spline through the
-//!   project's keyframes (`SplineMotion::from_keyframes` with the project's control points and
-//!   t_f), i.e. the motion the user sketched, not the project's current spline (which may be the
-//!   output of an earlier repair or optimization). M = diag(weights): 1 for every DOF unless
-//!   `--weights dof=w,…` says otherwise.
+//! - `closeness`: ∫ Δθᵀ M Δθ dt (eqs 36–37) against θ_u = the user's motion, not the project's
+//!   current spline (which may be the output of an earlier repair or optimization): the
+//!   project's dense `reference` trajectory when it has one (a captured motion, as `sinew import`
+//!   writes it), as its least-squares spline with the project's control points and t_f (times
+//!   normalized by the reference's last); else the smoothest spline through the project's
+//!   keyframes (`SplineMotion::from_keyframes`), the motion the user sketched. M = diag(weights):
+//!   1 for every DOF unless `--weights dof=w,…` says otherwise.
 //! - `height:<point>`: maximize the soft max (over the samples) of the point's height (eq 39), the
 //!   point being a joint's centre (`height:ankle_r`) or `segment:x,y,z` in that segment's frame
 //!   (`height:foot_r:0.1,0,0`). J is minus that height (m).
@@ -43,6 +45,9 @@ use sinew_optim::repair::{RepairProgress, repair};
 use sinew_optim::sample::SampleWorkspace;
 use sinew_optim::spacetime::{OptimizeProgress, optimize_with_progress};
 
+use super::muscle_edit_args::MuscleEditArgs;
+use crate::spline_fit::fit_samples;
+
 /// Exit status of an optimization that ends infeasible.
 pub const EXIT_INFEASIBLE: u8 = 2;
 
@@ -51,7 +56,8 @@ pub const EXIT_INFEASIBLE: u8 = 2;
 pub struct OptimizeArgs {
     /// The project to optimize (`*.sinew.json`).
     pub project: PathBuf,
-    /// What to optimize: `effort`, `closeness` (to the project's keyframe-fitted motion) or
+    /// What to optimize: `effort`, `closeness` (to the project's reference trajectory, else its
+    /// keyframe-fitted motion) or
     /// `height:<point>` (maximize the point's greatest height; `<point>` is a joint name such as
     /// `ankle_r`, or `segment:x,y,z`).
     #[arg(long)]
@@ -76,6 +82,9 @@ pub struct OptimizeArgs {
     /// closeness`.
     #[arg(long)]
     pub weights: Option<String>,
+    /// Strength edits, added to the project's own.
+    #[command(flatten)]
+    pub edits: MuscleEditArgs,
 }
 
 /// The objective as the command line names it, before it is tied to a problem.
@@ -188,6 +197,7 @@ fn evaluate_k(problem: &FeasibilityProblem, motion: &SplineMotion) -> Result<Eva
 pub fn run(args: OptimizeArgs) -> Result<ExitCode, String> {
     let start = Instant::now();
     let (mut project, model) = Project::load_with_model(&args.project).map_err(|e| e.to_string())?;
+    args.edits.apply(&mut project, &model)?;
     if let Some(n) = args.samples {
         project.solver.n_samples = n;
     }
@@ -213,12 +223,30 @@ pub fn run(args: OptimizeArgs) -> Result<ExitCode, String> {
         ObjectiveSpec::Effort => Objective::Effort,
         ObjectiveSpec::Height(point) => Objective::Height { point },
         ObjectiveSpec::Closeness(weights) => {
-            let reference = SplineMotion::from_keyframes(
-                &project.keyframe_poses()?,
-                project.spline.control_points,
-                project.spline.t_f,
-            )
-            .map_err(|e| format!("closeness: the keyframe-fitted motion: {e}"))?;
+            let reference = match &project.reference {
+                Some(r) => {
+                    let last = r.times[r.times.len() - 1];
+                    let u: Vec<f64> = r.times.iter().map(|t| t / last).collect();
+                    let columns = project
+                        .dofs
+                        .iter()
+                        .map(|d| {
+                            r.values
+                                .get(d)
+                                .cloned()
+                                .ok_or_else(|| format!("closeness: the reference has no values for DOF '{d}'"))
+                        })
+                        .collect::<Result<Vec<_>, String>>()?;
+                    fit_samples(&u, &columns, project.spline.control_points, project.spline.t_f)
+                        .map_err(|e| format!("closeness: the reference trajectory: {e}"))?
+                }
+                None => SplineMotion::from_keyframes(
+                    &project.keyframe_poses()?,
+                    project.spline.control_points,
+                    project.spline.t_f,
+                )
+                .map_err(|e| format!("closeness: the keyframe-fitted motion: {e}"))?,
+            };
             Objective::Closeness { reference, weights }
         }
     };

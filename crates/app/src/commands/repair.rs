@@ -16,6 +16,8 @@ use sinew_core::atomic_write::write_atomic;
 use sinew_optim::project::{Project, RunReport, base_dir};
 use sinew_optim::repair::{RepairProgress, repair};
 
+use super::muscle_edit_args::MuscleEditArgs;
+
 /// Exit status of a repair that ends infeasible.
 pub const EXIT_INFEASIBLE: u8 = 2;
 
@@ -39,11 +41,15 @@ pub struct RepairArgs {
     /// SQP iteration limit (overrides solver.max_iterations).
     #[arg(long)]
     pub max_iterations: Option<u64>,
+    /// Strength edits, added to the project's own.
+    #[command(flatten)]
+    pub edits: MuscleEditArgs,
 }
 
 /// Runs the repair: `Ok(0)` when feasible, `Ok(2)` when infeasible (both files written).
 pub fn run(args: RepairArgs) -> Result<ExitCode, String> {
     let (mut project, model) = Project::load_with_model(&args.project).map_err(|e| e.to_string())?;
+    args.edits.apply(&mut project, &model)?;
     if let Some(n) = args.samples {
         project.solver.n_samples = n;
     }
