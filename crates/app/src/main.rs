@@ -1,14 +1,19 @@
-//! `sinew`: the command-line front end. Each subcommand is a thin shell over the library.
+//! `sinew`: the desktop app (with no command) and the command-line front end. Each subcommand
+//! is a thin shell over the library.
 
 mod commands;
+mod contact_detection;
+mod gui;
 mod model_source;
+mod spline_fit;
 
 use std::process::ExitCode;
+use std::time::Instant;
 
 use clap::{Parser, Subcommand};
 
 /// Sinew: physiologically feasible human motion with a musculoskeletal body model
-/// (Komura, Shinagawa & Kunii 2000).
+/// (Komura, Shinagawa & Kunii 2000). With no command, opens the desktop app on the kick example.
 #[derive(Parser, Debug)]
 #[command(name = "sinew", version, about, long_about = None)]
 struct Cli {
@@ -36,18 +41,21 @@ enum Command {
     /// motion stays infeasible.
     Repair(commands::RepairArgs),
     /// Spacetime optimization of a project's motion (paper §8): minimizes effort, closeness to
-    /// the keyframes or the height objective while every Kᵢ stays ≤ ε (repairing the motion
-    /// first when it is not yet feasible); writes the optimized project and a JSON report;
-    /// exits with status 2, still writing both, when the result is infeasible.
+    /// the user's motion (its reference trajectory or keyframes) or the height objective while
+    /// every Kᵢ stays ≤ ε (repairing the motion first when it is not yet feasible); writes the
+    /// optimized project and a JSON report; exits with status 2, still writing both, when the
+    /// result is infeasible.
     Optimize(commands::OptimizeArgs),
-    /// Import a motion (OpenSim .mot/.sto coordinates) as a new project: keyframes at evenly
-    /// spaced times, the spline fitted to them, t_f the motion's duration.
+    /// Import a motion as a new project: OpenSim .mot/.sto coordinates, or a skeleton motion
+    /// (BVH, glTF, GLB, VRM) mapped onto the model and fitted frame by frame; keyframes at
+    /// evenly spaced times, t_f the motion's duration.
     Import(commands::ImportArgs),
     /// Export a project's motion as OpenSim coordinates (.mot/.sto), sampled at --fps.
     Export(commands::ExportArgs),
 }
 
 fn main() -> ExitCode {
+    let started = Instant::now();
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Model(c)) => commands::run_model(c),
@@ -64,13 +72,7 @@ fn main() -> ExitCode {
         },
         Some(Command::Import(a)) => commands::run_import(a),
         Some(Command::Export(a)) => commands::run_export(a),
-        None => {
-            eprintln!(
-                "sinew: the desktop app is not part of this build yet; the command-line tools are.\n\
-                 Run `sinew --help` for the commands."
-            );
-            Err("no command given".to_string())
-        }
+        None => gui::run(started),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

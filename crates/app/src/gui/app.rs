@@ -1,0 +1,811 @@
+//! The eframe app: a top bar, the side panel (the motion, the repair with its progress line, what
+//! is under the playhead, the legend), the timeline and a status bar at the bottom, and the 3-D
+//! viewport in the middle. The UI thread never waits: the repair and the force passes run on
+//! their own threads and are polled each frame.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use eframe::egui::{self, Color32, RichText};
+use eframe::egui_wgpu;
+use glam::Vec3;
+use sinew_optim::feasibility::FeasibilityProblem;
+use sinew_optim::motion::SplineMotion;
+use sinew_optim::project::Project;
+use sinew_optim::repair::RepairSettings;
+
+use super::camera::OrbitCamera;
+use super::colormap::{linear, viridis_color32};
+use super::forces::{AT_MAX_SHARE, ForceEvaluator, ForcesAt, MotionForces};
+use super::frame_log::FrameLog;
+use super::renderer::{self, Uniforms, ViewportCallback};
+use super::scene::{SceneBuilder, SceneOptions, coordinates_at};
+use super::timeline::{self, TimelineView};
+use super::worker::{RepairWorker, WorkerEvent};
+
+/// The kick example (assets/motions/kick.sinew.json), built into the binary so that `sinew`
+/// opens it from any working directory.
+pub const KICK_PROJECT: &str = include_str!("../../../../assets/motions/kick.sinew.json");
+/// How the kick is named in the UI and in errors.
+pub const KICK_SOURCE: &str = "assets/motions/kick.sinew.json";
+
+/// Viewport colours (sRGB).
+const SKY_TOP: [f32; 3] = [0.62, 0.65, 0.70];
+const SKY_BOTTOM: [f32; 3] = [0.36, 0.38, 0.42];
+const FLOOR: [f32; 3] = [0.40, 0.42, 0.45];
+const GRID: [f32; 3] = [0.58, 0.61, 0.65];
+
+/// Everything of a session that is not on the GPU: the project, its feasibility problem and the
+/// motion it started with.
+pub struct AppState {
+    /// The project.
+    pub project: Project,
+    /// Where it came from (for the UI).
+    pub source: String,
+    /// Its feasibility problem (shared with the worker threads).
+    pub problem: Arc<FeasibilityProblem>,
+    /// The project's motion.
+    pub original: SplineMotion,
+    /// Repair settings from the project's solver section.
+    pub settings: RepairSettings,
+}
+
+impl AppState {
+    /// The built-in kick on the default model.
+    pub fn kick() -> Result<Self, String> {
+        let project = Project::from_json_str(KICK_PROJECT, KICK_SOURCE).map_err(|e| e.to_string())?;
+        // The kick names the built-in default model: no file is read.
+        let model = project.resolve_model(std::path::Path::new("."))?;
+        Self::new(project, model, KICK_SOURCE.to_string())
+    }
+
+    /// A session on `project` with its resolved `model`.
+    pub fn new(project: Project, model: sinew_core::Model, source: String) -> Result<Self, String> {
+        let (problem, original) = project.to_problem(model)?;
+        let settings = project.repair_settings();
+        Ok(Self {
+            project,
+            source,
+            problem: Arc::new(problem),
+            original,
+            settings,
+        })
+    }
+}
+
+/// The last repair iterate seen.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Progress {
+    /// SQP iteration.
+    pub iteration: u64,
+    /// max K at the iterate (N²·m²).
+    pub max_k: f64,
+    /// Seconds since the repair started.
+    pub elapsed: f64,
+}
+
+/// How the last repair ended.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outcome {
+    /// max K ≤ ε.
+    pub feasible: bool,
+    /// max K before (N²·m²).
+    pub initial_max_k: f64,
+    /// max K after.
+    pub final_max_k: f64,
+    /// SQP iterations.
+    pub iterations: u64,
+    /// Why it stopped.
+    pub termination: String,
+    /// Wall time (s).
+    pub wall_seconds: f64,
+    /// Whether the user cancelled it.
+    pub cancelled: bool,
+}
+
+/// Whether the 3-D view can be drawn.
+enum Viewport3d {
+    /// The wgpu pipeline is installed: MSAA samples, the adapter in words.
+    Ready(u32, String),
+    /// No wgpu render state (a test without a renderer): the panel says so.
+    Unavailable,
+}
+
+/// The desktop app.
+pub struct SinewApp {
+    state: AppState,
+    motion: SplineMotion,
+    version: u64,
+    keyframes: Vec<f64>,
+    time: f64,
+    playing: bool,
+    camera: OrbitCamera,
+    framed: bool,
+    bounds: (Vec3, Vec3),
+    builder: SceneBuilder,
+    q: Vec<f64>,
+    options: SceneOptions,
+    worker: Option<RepairWorker>,
+    progress: Option<Progress>,
+    outcome: Option<Outcome>,
+    evaluator: Option<ForceEvaluator>,
+    requested: Option<u64>,
+    forces: Option<MotionForces>,
+    forces_at: ForcesAt,
+    initial_max_k: Option<f64>,
+    status: (String, bool),
+    viewport: Viewport3d,
+    frame_log: FrameLog,
+}
+
+impl SinewApp {
+    /// The app on `state`; `render_state` is eframe's (or the test harness's) wgpu state.
+    pub fn new(
+        ctx: &egui::Context,
+        state: AppState,
+        render_state: Option<&egui_wgpu::RenderState>,
+        started: Instant,
+    ) -> Self {
+        ctx.set_visuals(egui::Visuals::dark());
+        let viewport = match render_state {
+            Some(rs) => {
+                let info = rs.adapter.get_info();
+                let adapter = format!("{} ({:?})", info.name, info.backend);
+                Viewport3d::Ready(renderer::install(rs), adapter)
+            }
+            None => Viewport3d::Unavailable,
+        };
+        let mut builder = SceneBuilder::new(&state.problem);
+        let bounds = builder.motion_bounds(&state.problem, &state.original);
+        let (evaluator, status) = match ForceEvaluator::start(Arc::clone(&state.problem), ctx.clone()) {
+            Ok(e) => (Some(e), (format!("Opened {}.", state.source), false)),
+            Err(e) => (None, (e, true)),
+        };
+        let keyframes = state.project.keyframes.iter().map(|k| k.u).collect();
+        let motion = state.original.clone();
+        let q = state.problem.body.model.default_coordinates();
+        Self {
+            state,
+            motion,
+            version: 0,
+            keyframes,
+            time: 0.0,
+            playing: false,
+            camera: OrbitCamera::default(),
+            framed: false,
+            bounds,
+            builder,
+            q,
+            options: SceneOptions::default(),
+            worker: None,
+            progress: None,
+            outcome: None,
+            evaluator,
+            requested: None,
+            forces: None,
+            forces_at: ForcesAt::default(),
+            initial_max_k: None,
+            status,
+            viewport,
+            frame_log: FrameLog::new(started, FrameLog::enabled_by_env()),
+        }
+    }
+
+    /// Moves the playhead to `t` seconds (clamped to [0, t_f]).
+    pub fn set_time(&mut self, t: f64) {
+        self.time = if t.is_finite() {
+            t.clamp(0.0, self.motion.t_f)
+        } else {
+            0.0
+        };
+    }
+
+    fn set_status(&mut self, text: impl Into<String>, error: bool) {
+        self.status = (text.into(), error);
+    }
+
+    fn start_repair(&mut self, ctx: &egui::Context) {
+        if self.worker.is_some() {
+            return;
+        }
+        match RepairWorker::start(
+            Arc::clone(&self.state.problem),
+            self.motion.clone(),
+            self.state.settings.clone(),
+            ctx.clone(),
+        ) {
+            Ok(w) => {
+                self.worker = Some(w);
+                self.progress = None;
+                self.outcome = None;
+                self.set_status("Repairing: every iterate is shown as it arrives.", false);
+            }
+            Err(e) => self.set_status(e, true),
+        }
+    }
+
+    fn cancel_repair(&mut self) {
+        if let Some(w) = &self.worker {
+            w.cancel();
+            self.set_status("Cancelling: the repair stops at its next check.", false);
+        }
+    }
+
+    fn apply_motion_vector(&mut self, x: &[f64]) -> bool {
+        let n = self.motion.control.len() + 1;
+        if x.len() != n || !x.iter().all(|v| v.is_finite()) || x[n - 1] <= 0.0 {
+            return false;
+        }
+        self.motion.set_from_vector(x);
+        self.version += 1;
+        self.time = self.time.min(self.motion.t_f);
+        true
+    }
+
+    fn poll_worker(&mut self) {
+        let Some(worker) = &mut self.worker else { return };
+        let events = worker.poll();
+        let elapsed = worker.elapsed().as_secs_f64();
+        let cancelled = worker.cancel_requested();
+        let mut latest: Option<Vec<f64>> = None;
+        for event in events {
+            match event {
+                WorkerEvent::Iterate(p) => {
+                    self.progress = Some(Progress {
+                        iteration: p.iteration,
+                        max_k: p.max_k,
+                        elapsed,
+                    });
+                    latest = Some(p.x);
+                }
+                WorkerEvent::Finished(result) => {
+                    self.worker = None;
+                    self.frame_log.report("repair finished");
+                    match result {
+                        Ok(r) => {
+                            let x = r.motion.to_vector();
+                            if !self.apply_motion_vector(&x) {
+                                self.set_status(
+                                    "The repair returned a motion of another shape; kept the last iterate.",
+                                    true,
+                                );
+                            }
+                            latest = None;
+                            let text = format!(
+                                "{}: max K from {:.4e} to {:.4e} N²·m² in {} iterations ({:.2} s, {}).",
+                                if r.feasible { "Feasible" } else { "Still infeasible" },
+                                r.initial_max_k,
+                                r.final_max_k,
+                                r.iterations,
+                                r.wall_seconds,
+                                r.termination
+                            );
+                            self.outcome = Some(Outcome {
+                                feasible: r.feasible,
+                                initial_max_k: r.initial_max_k,
+                                final_max_k: r.final_max_k,
+                                iterations: r.iterations,
+                                termination: r.termination,
+                                wall_seconds: r.wall_seconds,
+                                cancelled,
+                            });
+                            self.set_status(text, !r.feasible && !cancelled);
+                        }
+                        Err(e) => {
+                            self.set_status(format!("The repair failed: {e}"), true);
+                        }
+                    }
+                    break;
+                }
+            }
+        }
+        if let Some(x) = latest {
+            self.apply_motion_vector(&x);
+        }
+    }
+
+    fn poll_forces(&mut self) {
+        let Some(evaluator) = &self.evaluator else { return };
+        if self.requested != Some(self.version) {
+            evaluator.request(self.version, &self.motion);
+            self.requested = Some(self.version);
+        }
+        match evaluator.poll() {
+            Some(Ok(f)) => {
+                if f.version == 0 && self.initial_max_k.is_none() {
+                    self.initial_max_k = Some(f.max_k());
+                }
+                self.forces = Some(f);
+            }
+            Some(Err(e)) => self.set_status(format!("Muscle forces not available: {e}"), true),
+            None => {}
+        }
+    }
+
+    fn advance_playback(&mut self, ui: &egui::Ui) {
+        if !self.playing {
+            return;
+        }
+        let dt = ui.input(|i| i.stable_dt).clamp(0.0, 0.1) as f64;
+        let t_f = self.motion.t_f.max(1e-6);
+        self.time += dt;
+        if self.time > t_f {
+            self.time = self.time.rem_euclid(t_f);
+        }
+        ui.ctx().request_repaint();
+    }
+
+    /// The whole UI (called by eframe's `App::ui` and by the tests' harness).
+    pub fn show(&mut self, ui: &mut egui::Ui) {
+        let repairing = self.worker.is_some();
+        let begun = self.frame_log.begin_frame(repairing);
+        self.poll_worker();
+        self.poll_forces();
+        if !ui.ctx().egui_wants_keyboard_input() {
+            let (space, repair, cancel) = ui.input(|i| {
+                (
+                    i.key_pressed(egui::Key::Space),
+                    i.modifiers.command && i.key_pressed(egui::Key::R),
+                    i.key_pressed(egui::Key::Escape),
+                )
+            });
+            if space {
+                self.playing = !self.playing;
+            }
+            if repair {
+                self.start_repair(ui.ctx());
+            }
+            if cancel {
+                self.cancel_repair();
+            }
+        }
+        self.advance_playback(ui);
+
+        egui::Panel::top("sinew-top").show(ui, |ui| self.top_bar(ui));
+        egui::Panel::bottom("sinew-status")
+            .exact_size(24.0)
+            .show(ui, |ui| self.status_bar(ui));
+        egui::Panel::bottom("sinew-timeline").show(ui, |ui| self.timeline(ui));
+        egui::Panel::right("sinew-side")
+            .resizable(true)
+            .default_size(320.0)
+            .min_size(260.0)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| self.side_panel(ui));
+            });
+        egui::CentralPanel::no_frame().show(ui, |ui| self.viewport(ui));
+
+        // Playing animates every frame. A repair repaints when an iterate arrives (the worker asks)
+        // and ten times a second for its clock: on a software renderer, drawing flat out would
+        // take the cores the solver needs.
+        if self.playing {
+            ui.ctx().request_repaint();
+        } else if self.worker.is_some() || self.forces.as_ref().map(|f| f.version) != Some(self.version) {
+            ui.ctx().request_repaint_after(std::time::Duration::from_millis(100));
+        }
+        self.frame_log.end_frame(begun, repairing);
+    }
+
+    fn top_bar(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal(|ui| {
+            ui.label(RichText::new("Sinew").strong().size(17.0));
+            ui.separator();
+            ui.label(RichText::new(&self.state.source).monospace());
+            ui.separator();
+            ui.label(format!("model: {}", self.state.problem.body.model.name));
+        });
+    }
+
+    fn status_bar(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal_centered(|ui| {
+            let (text, error) = (&self.status.0, self.status.1);
+            let color = if error {
+                Color32::from_rgb(240, 110, 100)
+            } else {
+                ui.visuals().text_color()
+            };
+            ui.label(RichText::new(text).color(color));
+        });
+    }
+
+    fn timeline(&mut self, ui: &mut egui::Ui) {
+        ui.add_space(4.0);
+        let sample_k: Option<Vec<f64>> = self.forces.as_ref().map(|f| f.samples.iter().map(|s| s.k).collect());
+        let action = timeline::show(
+            ui,
+            &TimelineView {
+                time: self.time,
+                t_f: self.motion.t_f,
+                playing: self.playing,
+                keyframes: &self.keyframes,
+                sample_k: sample_k.as_deref(),
+                epsilon: self.state.settings.epsilon,
+            },
+        );
+        if action.toggle_play {
+            self.playing = !self.playing;
+        }
+        if action.rewind {
+            self.time = 0.0;
+        }
+        if let Some(t) = action.scrub_to {
+            self.set_time(t);
+            self.playing = false;
+        }
+        ui.add_space(2.0);
+    }
+
+    fn side_panel(&mut self, ui: &mut egui::Ui) {
+        let problem = Arc::clone(&self.state.problem);
+        let eps = self.state.settings.epsilon;
+        ui.add_space(6.0);
+        ui.heading("Motion");
+        egui::Grid::new("sinew-motion")
+            .num_columns(2)
+            .spacing([12.0, 3.0])
+            .show(ui, |ui| {
+                ui.label("degrees of freedom");
+                ui.label(format!("{} DOFs", self.motion.dofs));
+                ui.end_row();
+                ui.label("spline");
+                ui.label(format!(
+                    "{} control points + t_f = {} variables",
+                    self.motion.control_points,
+                    problem.n_variables()
+                ));
+                ui.end_row();
+                ui.label("keyframes");
+                ui.label(format!("{}", self.keyframes.len()));
+                ui.end_row();
+                ui.label("samples n_s");
+                ui.label(format!("{}", problem.n_samples));
+                ui.end_row();
+                ui.label("t_f");
+                ui.label(format!("{:.3} s", self.motion.t_f));
+                ui.end_row();
+            });
+
+        ui.add_space(10.0);
+        ui.heading("Feasibility repair");
+        ui.horizontal(|ui| {
+            let running = self.worker.is_some();
+            if ui
+                .add_enabled(!running, egui::Button::new(RichText::new("Repair").strong()))
+                .on_hover_text("Drive max K to ε with the minimax SQP (paper §7), live (ctrl+R)")
+                .clicked()
+            {
+                self.start_repair(ui.ctx());
+            }
+            if ui
+                .add_enabled(running, egui::Button::new("Cancel"))
+                .on_hover_text("Stop the repair and keep the best motion so far (Esc)")
+                .clicked()
+            {
+                self.cancel_repair();
+            }
+            if ui
+                .add_enabled(!running && self.version != 0, egui::Button::new("Reset"))
+                .on_hover_text("Back to the project's motion")
+                .clicked()
+            {
+                self.motion = self.state.original.clone();
+                self.version += 1;
+                self.outcome = None;
+                self.progress = None;
+                self.set_status("Back to the project's motion.", false);
+            }
+        });
+        let progress_line = match (&self.progress, &self.worker) {
+            (Some(p), Some(w)) => format!(
+                "iteration {} · max K {:.3e} N²·m² · ε = {eps} · {:.1} s",
+                p.iteration,
+                p.max_k,
+                w.elapsed().as_secs_f64()
+            ),
+            (None, Some(w)) => format!("starting… ({:.1} s)", w.elapsed().as_secs_f64()),
+            (Some(p), None) => format!(
+                "iteration {} · max K {:.3e} N²·m² · ε = {eps} · {:.1} s",
+                p.iteration, p.max_k, p.elapsed
+            ),
+            (None, None) => format!("not run · ε = {eps} N²·m²"),
+        };
+        ui.label(RichText::new(progress_line).monospace());
+        if let Some(k0) = self.initial_max_k {
+            ui.label(format!("the project's motion: max K = {k0:.3e} N²·m²"));
+        }
+        if let Some(o) = &self.outcome {
+            let (text, color) = if o.feasible {
+                (
+                    format!("feasible: max K {:.3e} ≤ ε", o.final_max_k),
+                    Color32::from_rgb(110, 200, 120),
+                )
+            } else if o.cancelled {
+                (
+                    format!("cancelled: best max K {:.3e}", o.final_max_k),
+                    Color32::from_rgb(230, 180, 80),
+                )
+            } else {
+                (
+                    format!("infeasible: best max K {:.3e} > ε", o.final_max_k),
+                    Color32::from_rgb(240, 110, 100),
+                )
+            };
+            ui.label(RichText::new(text).color(color).strong());
+            ui.label(format!(
+                "{} iterations in {:.2} s ({})",
+                o.iterations, o.wall_seconds, o.termination
+            ));
+        }
+
+        ui.add_space(10.0);
+        ui.heading("At the playhead");
+        if let Some(forces) = &self.forces {
+            let mut at = ForcesAt::default();
+            forces.at(self.time, &mut at);
+            let n = forces.samples.len();
+            let k = at.k;
+            let color = timeline::k_color(k, eps);
+            ui.horizontal(|ui| {
+                ui.label(format!("sample {} of {n}: K =", at.sample + 1));
+                ui.label(RichText::new(format!("{k:.3e} N²·m²")).color(color).monospace());
+            });
+            let stale = forces.version != self.version;
+            if stale {
+                ui.label(RichText::new("(colours of an earlier iterate; updating)").weak());
+            }
+            let active = at.share.iter().enumerate().filter(|(_, s)| **s > 0.05).count();
+            let at_max = at.at_max.iter().filter(|b| **b).count();
+            ui.label(format!("{active} muscles above 5 % of f^max, {at_max} at f^max"));
+            if let Some(z) = at.zmp {
+                ui.label(format!("ZMP (x, z) = ({:.3}, {:.3}) m", z.x, z.z));
+            } else {
+                ui.label("ZMP: the ground is not pressed");
+            }
+        } else {
+            ui.label(RichText::new("computing muscle forces…").weak());
+        }
+
+        ui.add_space(10.0);
+        ui.heading("Legend");
+        self.legend(ui);
+
+        ui.add_space(10.0);
+        ui.heading("Show");
+        ui.horizontal(|ui| {
+            ui.checkbox(&mut self.options.muscles, "muscles");
+            ui.checkbox(&mut self.options.bones, "bones");
+            ui.checkbox(&mut self.options.markers, "COM, ZMP, support");
+        });
+        if ui.button("Frame the motion").clicked() {
+            self.framed = false;
+        }
+        if let Viewport3d::Ready(samples, adapter) = &self.viewport {
+            ui.label(
+                RichText::new(format!("3-D view: wgpu on {adapter}, {samples}× MSAA"))
+                    .weak()
+                    .small(),
+            );
+        }
+    }
+
+    fn legend(&self, ui: &mut egui::Ui) {
+        ui.label("Muscle colour: f / f^max, the force over the most the muscle can give now (at its fibre length and speed), on viridis:");
+        let (rect, _) = ui.allocate_exact_size(egui::vec2(ui.available_width().min(260.0), 14.0), egui::Sense::hover());
+        let painter = ui.painter_at(rect);
+        let steps = 64;
+        for i in 0..steps {
+            let x0 = rect.left() + rect.width() * i as f32 / steps as f32;
+            let x1 = rect.left() + rect.width() * (i + 1) as f32 / steps as f32 + 0.5;
+            painter.rect_filled(
+                egui::Rect::from_min_max(egui::pos2(x0, rect.top()), egui::pos2(x1, rect.bottom())),
+                0.0,
+                viridis_color32((i as f32 + 0.5) / steps as f32),
+            );
+        }
+        ui.horizontal(|ui| {
+            ui.label("0");
+            ui.add_space((rect.width() - 50.0).max(0.0) * 0.5 - 8.0);
+            ui.label("0.5");
+            ui.add_space((rect.width() - 50.0).max(0.0) * 0.5 - 8.0);
+            ui.label("1");
+        });
+        let swatch = |ui: &mut egui::Ui, color: Color32, text: &str| {
+            ui.horizontal(|ui| {
+                let (r, _) = ui.allocate_exact_size(egui::vec2(14.0, 14.0), egui::Sense::hover());
+                ui.painter().circle_filled(r.center(), 6.0, color);
+                ui.label(text);
+            });
+        };
+        swatch(
+            ui,
+            Color32::from_rgb(235, 20, 10),
+            &format!("red rim: at f^max (≥ {:.0} %)", AT_MAX_SHARE * 100.0),
+        );
+        swatch(
+            ui,
+            Color32::from_rgb(255, 140, 26),
+            "centre of mass and its floor projection",
+        );
+        swatch(ui, Color32::from_rgb(230, 30, 50), "ZMP");
+        swatch(ui, Color32::from_rgb(240, 240, 248), "support polygon");
+        swatch(ui, Color32::from_rgb(168, 176, 189), "segments moved by joint torques");
+    }
+
+    fn viewport(&mut self, ui: &mut egui::Ui) {
+        let rect = ui.available_rect_before_wrap();
+        let response = ui.allocate_rect(rect, egui::Sense::click_and_drag());
+        let aspect = rect.width() / rect.height().max(1.0);
+        if !self.framed && rect.width() > 10.0 && rect.height() > 10.0 {
+            self.camera.frame(self.bounds.0, self.bounds.1, aspect);
+            self.framed = true;
+        }
+        self.camera.handle_input(ui, &response);
+        if response.double_clicked() {
+            self.framed = false;
+        }
+
+        let problem = Arc::clone(&self.state.problem);
+        coordinates_at(&problem, &self.motion, self.time, &mut self.q);
+        let u = (self.time / self.motion.t_f.max(1e-9)).clamp(0.0, 1.0);
+        let stance = problem.schedule.stance_at(u);
+        let have_forces = if let Some(f) = &self.forces {
+            f.at(self.time, &mut self.forces_at);
+            true
+        } else {
+            false
+        };
+        let scene = self.builder.build(
+            &problem.body.model,
+            &problem.body.plan,
+            &self.q,
+            have_forces.then_some(&self.forces_at),
+            (stance.left(), stance.right()),
+            self.options,
+        );
+        let com = scene.com;
+
+        match self.viewport {
+            Viewport3d::Ready(..) => {
+                let eye = self.camera.eye();
+                let forward = -self.camera.direction();
+                let right = forward.cross(Vec3::Y).normalize_or_zero();
+                let light = (Vec3::Y * 1.0 - right * 0.55 - forward * 0.45).normalize_or_zero();
+                let lin = |c: [f32; 3], a: f32| {
+                    let l = linear(c);
+                    [l[0], l[1], l[2], a]
+                };
+                let uniforms = Uniforms {
+                    view_proj: self.camera.view_projection(aspect).to_cols_array_2d(),
+                    eye: [eye.x, eye.y, eye.z, 1.0],
+                    light_dir: [light.x, light.y, light.z, 0.0],
+                    shadow: [com.x as f32, com.z as f32, 0.32, 0.55],
+                    floor: [self.camera.target.x, self.camera.target.z, 6.0, 0.0],
+                    sky_top: lin(SKY_TOP, 1.0),
+                    sky_bottom: lin(SKY_BOTTOM, 1.0),
+                    floor_color: lin(FLOOR, 0.96),
+                    grid_color: lin(GRID, 0.9),
+                };
+                let ppp = ui.ctx().pixels_per_point();
+                let size_px = [
+                    (rect.width() * ppp).round().max(1.0) as u32,
+                    (rect.height() * ppp).round().max(1.0) as u32,
+                ];
+                ui.painter().add(egui_wgpu::Callback::new_paint_callback(
+                    rect,
+                    ViewportCallback {
+                        instances: scene.instances.clone(),
+                        uniforms,
+                        size_px,
+                    },
+                ));
+            }
+            Viewport3d::Unavailable => {
+                ui.painter().rect_filled(rect, 0.0, Color32::from_gray(24));
+                ui.painter().text(
+                    rect.center(),
+                    egui::Align2::CENTER_CENTER,
+                    format!("3-D view off (no wgpu renderer) · {} instances", scene.instances.len()),
+                    egui::FontId::proportional(14.0),
+                    Color32::from_gray(160),
+                );
+            }
+        }
+        // Overlays: what is where, and how to move the camera.
+        let painter = ui.painter_at(rect);
+        painter.text(
+            rect.left_bottom() + egui::vec2(10.0, -8.0),
+            egui::Align2::LEFT_BOTTOM,
+            "drag: orbit · right-drag or shift-drag: pan · scroll: zoom · double-click: frame",
+            egui::FontId::proportional(12.0),
+            Color32::from_rgba_unmultiplied(24, 26, 30, 190),
+        );
+        let head = match (&self.worker, &self.progress) {
+            (Some(_), Some(p)) => format!("repairing · iteration {} · max K {:.3e}", p.iteration, p.max_k),
+            (Some(_), None) => "repairing…".to_string(),
+            _ => match &self.outcome {
+                Some(o) if o.feasible => "repaired: feasible".to_string(),
+                Some(_) => "repaired: best motion found".to_string(),
+                None => "the project's motion".to_string(),
+            },
+        };
+        painter.text(
+            rect.left_top() + egui::vec2(10.0, 8.0),
+            egui::Align2::LEFT_TOP,
+            format!("t = {:.3} s   {head}", self.time),
+            egui::FontId::monospace(13.0),
+            Color32::from_rgba_unmultiplied(20, 22, 26, 230),
+        );
+    }
+}
+
+/// What the tests look at.
+#[cfg(test)]
+impl SinewApp {
+    /// Degrees of freedom of the motion.
+    pub fn n_dofs(&self) -> usize {
+        self.motion.dofs
+    }
+
+    /// Keyframe times as fractions of t_f.
+    pub fn keyframes(&self) -> &[f64] {
+        &self.keyframes
+    }
+
+    /// The displayed motion.
+    pub fn motion(&self) -> &SplineMotion {
+        &self.motion
+    }
+
+    /// The project's motion.
+    pub fn original_motion(&self) -> &SplineMotion {
+        &self.state.original
+    }
+
+    /// Counts the changes of the displayed motion.
+    pub fn version(&self) -> u64 {
+        self.version
+    }
+
+    /// Whether a repair runs.
+    pub fn repairing(&self) -> bool {
+        self.worker.is_some()
+    }
+
+    /// The last iterate seen.
+    pub fn progress(&self) -> Option<Progress> {
+        self.progress
+    }
+
+    /// How the last repair ended.
+    pub fn outcome(&self) -> Option<&Outcome> {
+        self.outcome.as_ref()
+    }
+
+    /// The force pass shown (its motion version).
+    pub fn forces_version(&self) -> Option<u64> {
+        self.forces.as_ref().map(|f| f.version)
+    }
+
+    /// ε (N²·m²).
+    pub fn epsilon(&self) -> f64 {
+        self.state.settings.epsilon
+    }
+
+    /// The status bar's text and whether it is an error.
+    pub fn status(&self) -> (&str, bool) {
+        (&self.status.0, self.status.1)
+    }
+}
+
+impl eframe::App for SinewApp {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        self.show(ui);
+    }
+
+    fn on_exit(&mut self) {
+        if let Some(w) = &self.worker {
+            w.cancel();
+        }
+        self.frame_log.report("at exit");
+    }
+}

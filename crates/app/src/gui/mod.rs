@@ -1,0 +1,55 @@
+//! The desktop app (issue 8, phase 1): the kick on the default model in a 3-D viewport of our own
+//! wgpu pipeline inside eframe, a timeline, and the feasibility repair running on a worker thread
+//! with every iterate streamed to the viewport.
+//!
+//! One concept per file: [`app`] (the eframe app and its panels), [`camera`] (orbit, pan, zoom),
+//! [`scene`] (instances from the model's pose), [`renderer`] (the wgpu pipeline behind egui's paint
+//! callback), [`timeline`], [`worker`] (the repair thread), [`forces`] (muscle forces per sample
+//! for the colours, on their own thread), [`colormap`] (viridis) and [`frame_log`] (frame times).
+//! Physics stays in f64; f32 appears only in what is drawn.
+
+pub mod app;
+pub mod camera;
+pub mod colormap;
+pub mod forces;
+pub mod frame_log;
+pub mod renderer;
+pub mod scene;
+pub mod timeline;
+pub mod worker;
+
+#[cfg(test)]
+mod tests;
+
+use std::time::Instant;
+
+/// Initial window size (logical points).
+pub const WINDOW_SIZE: [f32; 2] = [1280.0, 800.0];
+
+/// Opens the desktop app on the kick example and runs it until the window closes. `started` is
+/// when the process started (for the start-to-first-frame figure of `SINEW_FRAME_LOG=1`).
+pub fn run(started: Instant) -> Result<(), String> {
+    let state = app::AppState::kick().map_err(|e| format!("cannot set up the kick example: {e}"))?;
+    let options = eframe::NativeOptions {
+        viewport: eframe::egui::ViewportBuilder::default()
+            .with_title("Sinew — the kick")
+            .with_inner_size(WINDOW_SIZE)
+            .with_min_inner_size([800.0, 500.0]),
+        renderer: eframe::Renderer::Wgpu,
+        ..Default::default()
+    };
+    eframe::run_native(
+        "Sinew",
+        options,
+        Box::new(move |cc| {
+            let render_state = cc.wgpu_render_state.clone();
+            Ok(Box::new(app::SinewApp::new(
+                &cc.egui_ctx,
+                state,
+                render_state.as_ref(),
+                started,
+            )))
+        }),
+    )
+    .map_err(|e| format!("cannot open the desktop app's window: {e}"))
+}

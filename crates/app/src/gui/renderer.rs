@@ -1,0 +1,747 @@
+//! The viewport's own wgpu pipeline behind egui's paint callback. `prepare` draws the scene into
+//! an offscreen colour target (multisampled when the adapter allows) with a depth texture, both
+//! created and resized here and kept in egui's callback resources: a sky gradient, the floor with
+//! its grid and a soft shadow, then every capsule instanced from one mesh, depth-tested. `paint`
+//! copies the resolved image into egui's render pass inside the viewport rectangle.
+
+use bytemuck::{Pod, Zeroable};
+use eframe::egui;
+use eframe::egui_wgpu::{self, CallbackResources, CallbackTrait, ScreenDescriptor};
+use eframe::wgpu;
+use eframe::wgpu::util::DeviceExt;
+
+use super::scene::Instance;
+
+/// Depth format of the offscreen pass.
+pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// Colour format of the offscreen pass (lighting in linear, stored as sRGB).
+pub const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+/// Segments around a capsule and rings per hemisphere.
+const AROUND: u32 = 14;
+const RINGS: u32 = 3;
+
+/// The per-frame constants of the shaders.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct Uniforms {
+    /// World → clip.
+    pub view_proj: [[f32; 4]; 4],
+    /// The eye (xyz).
+    pub eye: [f32; 4],
+    /// Direction toward the key light (xyz).
+    pub light_dir: [f32; 4],
+    /// Soft shadow on the floor: centre x, z (m), radius (m), strength (0..1).
+    pub shadow: [f32; 4],
+    /// Floor: centre x, z (m), half size (m), unused.
+    pub floor: [f32; 4],
+    /// Sky colour at the top of the viewport (linear RGB).
+    pub sky_top: [f32; 4],
+    /// Sky colour at the bottom.
+    pub sky_bottom: [f32; 4],
+    /// Floor colour (linear RGB, opacity).
+    pub floor_color: [f32; 4],
+    /// Grid line colour (linear RGB, strength).
+    pub grid_color: [f32; 4],
+}
+
+const SCENE_SHADER: &str = r#"
+struct Uniforms {
+    view_proj: mat4x4<f32>,
+    eye: vec4<f32>,
+    light_dir: vec4<f32>,
+    shadow: vec4<f32>,
+    floor: vec4<f32>,
+    sky_top: vec4<f32>,
+    sky_bottom: vec4<f32>,
+    floor_color: vec4<f32>,
+    grid_color: vec4<f32>,
+};
+@group(0) @binding(0) var<uniform> u: Uniforms;
+
+struct MeshIn {
+    @location(0) dir_end: vec4<f32>,
+    @location(1) a: vec4<f32>,
+    @location(2) b: vec4<f32>,
+    @location(3) color: vec4<f32>,
+};
+
+struct MeshOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) world: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) color: vec4<f32>,
+};
+
+@vertex
+fn vs_mesh(v: MeshIn) -> MeshOut {
+    let axis = v.b.xyz - v.a.xyz;
+    let len = length(axis);
+    var w = vec3<f32>(0.0, 1.0, 0.0);
+    if (len > 1e-6) {
+        w = axis / len;
+    }
+    var helper = vec3<f32>(1.0, 0.0, 0.0);
+    if (abs(w.x) > 0.9) {
+        helper = vec3<f32>(0.0, 0.0, 1.0);
+    }
+    let e1 = normalize(cross(w, helper));
+    let e2 = cross(w, e1);
+    let n = normalize(e1 * v.dir_end.x + e2 * v.dir_end.y + w * v.dir_end.z);
+    let center = mix(v.a.xyz, v.b.xyz, v.dir_end.w);
+    let r = mix(v.a.w, v.b.w, v.dir_end.w);
+    let world = center + n * r;
+    var out: MeshOut;
+    out.clip = u.view_proj * vec4<f32>(world, 1.0);
+    out.world = world;
+    out.normal = n;
+    out.color = v.color;
+    return out;
+}
+
+@fragment
+fn fs_mesh(i: MeshOut) -> @location(0) vec4<f32> {
+    let n = normalize(i.normal);
+    let v = normalize(u.eye.xyz - i.world);
+    let l = normalize(u.light_dir.xyz);
+    let base = i.color.rgb;
+    let key = max(dot(n, l), 0.0);
+    let fill = max(dot(n, normalize(vec3<f32>(-l.x, 0.25, -l.z))), 0.0);
+    let hemi = mix(vec3<f32>(0.22, 0.21, 0.20), vec3<f32>(0.52, 0.56, 0.64), 0.5 + 0.5 * n.y);
+    let h = normalize(l + v);
+    let spec = pow(max(dot(n, h), 0.0), 48.0) * 0.22 * key;
+    let facing = clamp(dot(n, v), 0.0, 1.0);
+    var color = base * (hemi * 0.62 + key * 0.78 + fill * 0.18) + vec3<f32>(spec);
+    color = color + vec3<f32>(0.05) * pow(1.0 - facing, 3.0);
+    if (i.color.a > 0.5) {
+        let rim = smoothstep(0.35, 0.8, 1.0 - facing);
+        color = mix(color, vec3<f32>(0.92, 0.06, 0.03), rim);
+    }
+    return vec4<f32>(color, 1.0);
+}
+
+struct FloorOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) xz: vec2<f32>,
+};
+
+@vertex
+fn vs_floor(@builtin(vertex_index) index: u32) -> FloorOut {
+    var corners = array<vec2<f32>, 6>(
+        vec2<f32>(-1.0, -1.0), vec2<f32>(-1.0, 1.0), vec2<f32>(1.0, 1.0),
+        vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, 1.0), vec2<f32>(1.0, -1.0),
+    );
+    let xz = u.floor.xy + corners[index] * u.floor.z;
+    var out: FloorOut;
+    out.clip = u.view_proj * vec4<f32>(xz.x, 0.0, xz.y, 1.0);
+    out.xz = xz;
+    return out;
+}
+
+fn grid(coord: vec2<f32>, spacing: f32, width: f32) -> f32 {
+    let g = coord / spacing;
+    let d = abs(fract(g - 0.5) - 0.5) / max(fwidth(g), vec2<f32>(1e-6));
+    return 1.0 - clamp(min(d.x, d.y) - width, 0.0, 1.0);
+}
+
+@fragment
+fn fs_floor(i: FloorOut) -> @location(0) vec4<f32> {
+    let minor = grid(i.xz, 0.1, 0.0);
+    let major = grid(i.xz, 1.0, 0.6);
+    let line = max(minor * 0.35, major) * u.grid_color.a;
+    let r = length(i.xz - u.floor.xy) / u.floor.z;
+    let fade = 1.0 - smoothstep(0.3, 1.0, r);
+    var color = mix(u.floor_color.rgb, u.grid_color.rgb, line);
+    let d = length(i.xz - u.shadow.xy) / max(u.shadow.z, 1e-3);
+    color = color * (1.0 - u.shadow.w * exp(-2.5 * d * d));
+    return vec4<f32>(color, u.floor_color.a * fade);
+}
+
+struct SkyOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) t: f32,
+};
+
+@vertex
+fn vs_sky(@builtin(vertex_index) index: u32) -> SkyOut {
+    let x = f32(i32(index & 1u) * 4 - 1);
+    let y = f32(i32(index >> 1u) * 4 - 1);
+    var out: SkyOut;
+    out.clip = vec4<f32>(x, y, 1.0, 1.0);
+    out.t = 0.5 * (y + 1.0);
+    return out;
+}
+
+@fragment
+fn fs_sky(i: SkyOut) -> @location(0) vec4<f32> {
+    let t = clamp(i.t, 0.0, 1.0);
+    return vec4<f32>(mix(u.sky_bottom.rgb, u.sky_top.rgb, t * t * (3.0 - 2.0 * t)), 1.0);
+}
+"#;
+
+/// The copy into egui's pass; `ENCODE` when the target stores what it is given (not sRGB).
+fn blit_shader(encode: bool) -> String {
+    format!(
+        r#"
+const ENCODE: bool = {encode};
+@group(0) @binding(0) var image: texture_2d<f32>;
+@group(0) @binding(1) var image_sampler: sampler;
+
+struct BlitOut {{
+    @builtin(position) clip: vec4<f32>,
+    @location(0) uv: vec2<f32>,
+}};
+
+@vertex
+fn vs_blit(@builtin(vertex_index) index: u32) -> BlitOut {{
+    let x = f32(i32(index & 1u) * 4 - 1);
+    let y = f32(i32(index >> 1u) * 4 - 1);
+    var out: BlitOut;
+    out.clip = vec4<f32>(x, y, 0.0, 1.0);
+    out.uv = vec2<f32>(0.5 * (x + 1.0), 0.5 * (1.0 - y));
+    return out;
+}}
+
+fn to_srgb(c: vec3<f32>) -> vec3<f32> {{
+    let lo = c * 12.92;
+    let hi = 1.055 * pow(max(c, vec3<f32>(0.0)), vec3<f32>(1.0 / 2.4)) - vec3<f32>(0.055);
+    return select(hi, lo, c <= vec3<f32>(0.0031308));
+}}
+
+@fragment
+fn fs_blit(i: BlitOut) -> @location(0) vec4<f32> {{
+    let c = textureSample(image, image_sampler, i.uv).rgb;
+    if (ENCODE) {{
+        return vec4<f32>(to_srgb(c), 1.0);
+    }}
+    return vec4<f32>(c, 1.0);
+}}
+"#
+    )
+}
+
+/// The render targets of one viewport size.
+struct Targets {
+    size: [u32; 2],
+    /// The multisampled colour target (None without MSAA: draw straight into `resolved`).
+    color: Option<wgpu::TextureView>,
+    resolved: wgpu::TextureView,
+    depth: wgpu::TextureView,
+    blit_bind_group: wgpu::BindGroup,
+}
+
+/// Everything the viewport keeps on the GPU (in egui's callback resources).
+pub struct ViewportResources {
+    mesh_pipeline: wgpu::RenderPipeline,
+    floor_pipeline: wgpu::RenderPipeline,
+    sky_pipeline: wgpu::RenderPipeline,
+    blit_pipeline: wgpu::RenderPipeline,
+    blit_layout: wgpu::BindGroupLayout,
+    sampler: wgpu::Sampler,
+    vertices: wgpu::Buffer,
+    indices: wgpu::Buffer,
+    index_count: u32,
+    instances: wgpu::Buffer,
+    instance_capacity: usize,
+    uniforms: wgpu::Buffer,
+    uniform_bind_group: wgpu::BindGroup,
+    sample_count: u32,
+    targets: Option<Targets>,
+}
+
+/// The capsule mesh: per vertex a unit direction in the capsule's frame (z along the axis) and
+/// which end it belongs to (0 at `a`, 1 at `b`); the lower hemisphere sits at `a`, the upper at
+/// `b`, and the quads between the two equators are the cylinder.
+fn capsule_mesh() -> (Vec<[f32; 4]>, Vec<u32>) {
+    let mut vertices = Vec::new();
+    let mut ring_count = 0;
+    for end in 0..2 {
+        for r in 0..=RINGS {
+            // Latitude from −90° to 0° at a, 0° to 90° at b.
+            let lat = if end == 0 {
+                -std::f32::consts::FRAC_PI_2 * (1.0 - r as f32 / RINGS as f32)
+            } else {
+                std::f32::consts::FRAC_PI_2 * r as f32 / RINGS as f32
+            };
+            let (sl, cl) = lat.sin_cos();
+            for k in 0..=AROUND {
+                let lon = std::f32::consts::TAU * k as f32 / AROUND as f32;
+                let (so, co) = lon.sin_cos();
+                vertices.push([cl * co, cl * so, sl, end as f32]);
+            }
+            ring_count += 1;
+        }
+    }
+    let per_ring = AROUND + 1;
+    let mut indices = Vec::new();
+    for r in 0..ring_count - 1 {
+        for k in 0..AROUND {
+            let (i0, i1) = (r * per_ring + k, r * per_ring + k + 1);
+            let (j0, j1) = (i0 + per_ring, i1 + per_ring);
+            indices.extend_from_slice(&[i0, i1, j0, i1, j1, j0]);
+        }
+    }
+    (vertices, indices)
+}
+
+impl ViewportResources {
+    /// Creates the pipelines and buffers for drawing into egui's `target_format` pass, with
+    /// `sample_count`-fold multisampling offscreen (1 or 4).
+    pub fn new(device: &wgpu::Device, target_format: wgpu::TextureFormat, sample_count: u32) -> Self {
+        let scene_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("sinew scene shader"),
+            source: wgpu::ShaderSource::Wgsl(SCENE_SHADER.into()),
+        });
+        let blit_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("sinew blit shader"),
+            source: wgpu::ShaderSource::Wgsl(blit_shader(!target_format.is_srgb()).into()),
+        });
+        let uniform_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("sinew uniforms"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            }],
+        });
+        let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("sinew uniforms"),
+            size: std::mem::size_of::<Uniforms>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let uniform_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("sinew uniforms"),
+            layout: &uniform_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: uniforms.as_entire_binding(),
+            }],
+        });
+        let scene_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("sinew scene"),
+            bind_group_layouts: &[Some(&uniform_layout)],
+            immediate_size: 0,
+        });
+        let multisample = wgpu::MultisampleState {
+            count: sample_count,
+            mask: !0,
+            alpha_to_coverage_enabled: false,
+        };
+        let depth = |write: bool, compare: wgpu::CompareFunction| {
+            Some(wgpu::DepthStencilState {
+                format: DEPTH_FORMAT,
+                depth_write_enabled: Some(write),
+                depth_compare: Some(compare),
+                stencil: wgpu::StencilState::default(),
+                bias: wgpu::DepthBiasState::default(),
+            })
+        };
+        let vertex_layouts = [
+            Some(wgpu::VertexBufferLayout {
+                array_stride: 16,
+                step_mode: wgpu::VertexStepMode::Vertex,
+                attributes: &wgpu::vertex_attr_array![0 => Float32x4],
+            }),
+            Some(wgpu::VertexBufferLayout {
+                array_stride: std::mem::size_of::<Instance>() as u64,
+                step_mode: wgpu::VertexStepMode::Instance,
+                attributes: &wgpu::vertex_attr_array![1 => Float32x4, 2 => Float32x4, 3 => Float32x4],
+            }),
+        ];
+        let opaque = [Some(wgpu::ColorTargetState {
+            format: COLOR_FORMAT,
+            blend: None,
+            write_mask: wgpu::ColorWrites::ALL,
+        })];
+        let blended = [Some(wgpu::ColorTargetState {
+            format: COLOR_FORMAT,
+            blend: Some(wgpu::BlendState::ALPHA_BLENDING),
+            write_mask: wgpu::ColorWrites::ALL,
+        })];
+        let pipeline = |label: &str,
+                        vs: &str,
+                        fs: &str,
+                        buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
+                        targets: &[Option<wgpu::ColorTargetState>],
+                        cull: Option<wgpu::Face>,
+                        depth_stencil: Option<wgpu::DepthStencilState>| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(label),
+                layout: Some(&scene_layout),
+                vertex: wgpu::VertexState {
+                    module: &scene_module,
+                    entry_point: Some(vs),
+                    compilation_options: wgpu::PipelineCompilationOptions::default(),
+                    buffers,
+                },
+                primitive: wgpu::PrimitiveState {
+                    topology: wgpu::PrimitiveTopology::TriangleList,
+                    front_face: wgpu::FrontFace::Ccw,
+                    cull_mode: cull,
+                    ..Default::default()
+                },
+                depth_stencil,
+                multisample,
+                fragment: Some(wgpu::FragmentState {
+                    module: &scene_module,
+                    entry_point: Some(fs),
+                    compilation_options: wgpu::PipelineCompilationOptions::default(),
+                    targets,
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let mesh_pipeline = pipeline(
+            "sinew capsules",
+            "vs_mesh",
+            "fs_mesh",
+            &vertex_layouts,
+            &opaque,
+            Some(wgpu::Face::Back),
+            depth(true, wgpu::CompareFunction::Less),
+        );
+        let floor_pipeline = pipeline(
+            "sinew floor",
+            "vs_floor",
+            "fs_floor",
+            &[],
+            &blended,
+            None,
+            depth(true, wgpu::CompareFunction::Less),
+        );
+        let sky_pipeline = pipeline(
+            "sinew sky",
+            "vs_sky",
+            "fs_sky",
+            &[],
+            &opaque,
+            None,
+            depth(false, wgpu::CompareFunction::Always),
+        );
+        let blit_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("sinew blit"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                    count: None,
+                },
+            ],
+        });
+        let blit_pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("sinew blit"),
+            bind_group_layouts: &[Some(&blit_layout)],
+            immediate_size: 0,
+        });
+        let blit_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("sinew blit"),
+            layout: Some(&blit_pipeline_layout),
+            vertex: wgpu::VertexState {
+                module: &blit_module,
+                entry_point: Some("vs_blit"),
+                compilation_options: wgpu::PipelineCompilationOptions::default(),
+                buffers: &[],
+            },
+            primitive: wgpu::PrimitiveState::default(),
+            depth_stencil: None,
+            multisample: wgpu::MultisampleState::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &blit_module,
+                entry_point: Some("fs_blit"),
+                compilation_options: wgpu::PipelineCompilationOptions::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format: target_format,
+                    blend: None,
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("sinew blit"),
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            ..Default::default()
+        });
+        let (mesh_vertices, mesh_indices) = capsule_mesh();
+        let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("sinew capsule vertices"),
+            contents: bytemuck::cast_slice(&mesh_vertices),
+            usage: wgpu::BufferUsages::VERTEX,
+        });
+        let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("sinew capsule indices"),
+            contents: bytemuck::cast_slice(&mesh_indices),
+            usage: wgpu::BufferUsages::INDEX,
+        });
+        let instance_capacity = 1024;
+        let instances = Self::instance_buffer(device, instance_capacity);
+        Self {
+            mesh_pipeline,
+            floor_pipeline,
+            sky_pipeline,
+            blit_pipeline,
+            blit_layout,
+            sampler,
+            vertices,
+            indices,
+            index_count: mesh_indices.len() as u32,
+            instances,
+            instance_capacity,
+            uniforms,
+            uniform_bind_group,
+            sample_count,
+            targets: None,
+        }
+    }
+
+    fn instance_buffer(device: &wgpu::Device, capacity: usize) -> wgpu::Buffer {
+        device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("sinew instances"),
+            size: (capacity * std::mem::size_of::<Instance>()) as u64,
+            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+
+    /// (Re)creates the targets for `size` pixels when it changed.
+    fn ensure_targets(&mut self, device: &wgpu::Device, size: [u32; 2]) {
+        if self.targets.as_ref().is_some_and(|t| t.size == size) {
+            return;
+        }
+        let extent = wgpu::Extent3d {
+            width: size[0],
+            height: size[1],
+            depth_or_array_layers: 1,
+        };
+        let texture = |label: &str, format: wgpu::TextureFormat, samples: u32, usage: wgpu::TextureUsages| {
+            device
+                .create_texture(&wgpu::TextureDescriptor {
+                    label: Some(label),
+                    size: extent,
+                    mip_level_count: 1,
+                    sample_count: samples,
+                    dimension: wgpu::TextureDimension::D2,
+                    format,
+                    usage,
+                    view_formats: &[],
+                })
+                .create_view(&wgpu::TextureViewDescriptor::default())
+        };
+        let resolved = texture(
+            "sinew viewport colour",
+            COLOR_FORMAT,
+            1,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+        );
+        let color = (self.sample_count > 1).then(|| {
+            texture(
+                "sinew viewport colour (multisampled)",
+                COLOR_FORMAT,
+                self.sample_count,
+                wgpu::TextureUsages::RENDER_ATTACHMENT,
+            )
+        });
+        let depth = texture(
+            "sinew viewport depth",
+            DEPTH_FORMAT,
+            self.sample_count,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        );
+        let blit_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("sinew blit"),
+            layout: &self.blit_layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::TextureView(&resolved),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::Sampler(&self.sampler),
+                },
+            ],
+        });
+        self.targets = Some(Targets {
+            size,
+            color,
+            resolved,
+            depth,
+            blit_bind_group,
+        });
+    }
+
+    /// Draws one frame of the scene offscreen.
+    fn draw(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        encoder: &mut wgpu::CommandEncoder,
+        frame: &ViewportCallback,
+    ) {
+        let limit = device.limits().max_texture_dimension_2d.max(1);
+        let size = [frame.size_px[0].clamp(1, limit), frame.size_px[1].clamp(1, limit)];
+        self.ensure_targets(device, size);
+        if frame.instances.len() > self.instance_capacity {
+            self.instance_capacity = frame.instances.len().next_power_of_two();
+            self.instances = Self::instance_buffer(device, self.instance_capacity);
+        }
+        queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&frame.uniforms));
+        if !frame.instances.is_empty() {
+            queue.write_buffer(&self.instances, 0, bytemuck::cast_slice(&frame.instances));
+        }
+        let Some(targets) = &self.targets else { return };
+        let (view, resolve_target) = match &targets.color {
+            Some(msaa) => (msaa, Some(&targets.resolved)),
+            None => (&targets.resolved, None),
+        };
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("sinew viewport"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view,
+                depth_slice: None,
+                resolve_target,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &targets.depth,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(1.0),
+                    store: wgpu::StoreOp::Discard,
+                }),
+                stencil_ops: None,
+            }),
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_bind_group(0, &self.uniform_bind_group, &[]);
+        pass.set_pipeline(&self.sky_pipeline);
+        pass.draw(0..3, 0..1);
+        pass.set_pipeline(&self.floor_pipeline);
+        pass.draw(0..6, 0..1);
+        if !frame.instances.is_empty() {
+            pass.set_pipeline(&self.mesh_pipeline);
+            pass.set_vertex_buffer(0, self.vertices.slice(..));
+            pass.set_vertex_buffer(1, self.instances.slice(..));
+            pass.set_index_buffer(self.indices.slice(..), wgpu::IndexFormat::Uint32);
+            pass.draw_indexed(0..self.index_count, 0, 0..frame.instances.len() as u32);
+        }
+    }
+}
+
+/// Puts the viewport's GPU resources into egui's callback resources, with 4× MSAA on a GPU that
+/// supports it and none on a software rasterizer (lavapipe, llvmpipe: there it would take the
+/// cores the solver needs); `SINEW_MSAA=1` or `SINEW_MSAA=4` overrides. Returns the sample count.
+pub fn install(render_state: &egui_wgpu::RenderState) -> u32 {
+    let software = render_state.adapter.get_info().device_type == wgpu::DeviceType::Cpu;
+    let wanted = match std::env::var("SINEW_MSAA").ok().as_deref() {
+        Some("1") | Some("0") | Some("off") => 1,
+        Some("4") => 4,
+        _ if software => 1,
+        _ => 4,
+    };
+    let supports = |format: wgpu::TextureFormat| {
+        render_state
+            .adapter
+            .get_texture_format_features(format)
+            .flags
+            .sample_count_supported(wanted)
+    };
+    let samples = if wanted > 1 && supports(COLOR_FORMAT) && supports(DEPTH_FORMAT) {
+        wanted
+    } else {
+        1
+    };
+    let resources = ViewportResources::new(&render_state.device, render_state.target_format, samples);
+    render_state.renderer.write().callback_resources.insert(resources);
+    samples
+}
+
+/// One frame of the viewport, handed to egui as a paint callback.
+pub struct ViewportCallback {
+    /// The capsules.
+    pub instances: Vec<Instance>,
+    /// The shader constants.
+    pub uniforms: Uniforms,
+    /// The viewport size in physical pixels.
+    pub size_px: [u32; 2],
+}
+
+impl CallbackTrait for ViewportCallback {
+    fn prepare(
+        &self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        _screen_descriptor: &ScreenDescriptor,
+        egui_encoder: &mut wgpu::CommandEncoder,
+        callback_resources: &mut CallbackResources,
+    ) -> Vec<wgpu::CommandBuffer> {
+        if let Some(resources) = callback_resources.get_mut::<ViewportResources>() {
+            resources.draw(device, queue, egui_encoder, self);
+        }
+        Vec::new()
+    }
+
+    fn paint(
+        &self,
+        _info: egui::PaintCallbackInfo,
+        render_pass: &mut wgpu::RenderPass<'static>,
+        callback_resources: &CallbackResources,
+    ) {
+        let Some(resources) = callback_resources.get::<ViewportResources>() else {
+            return;
+        };
+        let Some(targets) = &resources.targets else { return };
+        render_pass.set_pipeline(&resources.blit_pipeline);
+        render_pass.set_bind_group(0, &targets.blit_bind_group, &[]);
+        render_pass.draw(0..3, 0..1);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn capsule_mesh_is_closed_and_outward() {
+        let (v, i) = capsule_mesh();
+        assert_eq!(v.len() as u32, 2 * (RINGS + 1) * (AROUND + 1));
+        assert!(i.iter().all(|&k| (k as usize) < v.len()));
+        // Every non-degenerate triangle faces away from the axis (CCW seen from outside).
+        for t in i.chunks(3) {
+            let p = |k: u32| {
+                let d = v[k as usize];
+                glam::Vec3::new(d[0], d[1], d[2] + if d[3] > 0.5 { 2.0 } else { 0.0 })
+            };
+            let (a, b, c) = (p(t[0]), p(t[1]), p(t[2]));
+            let n = (b - a).cross(c - a);
+            if n.length() > 1e-6 {
+                let centre = (a + b + c) / 3.0;
+                let axis = glam::Vec3::new(0.0, 0.0, centre.z.clamp(0.0, 2.0));
+                assert!(n.dot(centre - axis) > 0.0, "triangle {t:?}");
+            }
+        }
+    }
+}
