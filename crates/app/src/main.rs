@@ -5,7 +5,6 @@ mod commands;
 mod contact_detection;
 mod gui;
 mod model_source;
-mod spline_fit;
 
 use std::process::ExitCode;
 use std::time::Instant;

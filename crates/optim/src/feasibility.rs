@@ -48,6 +48,77 @@ pub struct FeasibilityProblem {
     basis: CubicBasis,
 }
 
+/// A motion's evaluation with its workspaces, for the SQPs: it remembers the x it holds, so that
+/// asking for the gradients at the point a line search has just evaluated costs no second pass
+/// over the samples.
+pub struct MotionEvaluator<'p> {
+    /// The problem.
+    pub problem: &'p FeasibilityProblem,
+    /// The motion last evaluated.
+    pub motion: SplineMotion,
+    /// The sequential pass's workspace.
+    pub ws: SampleWorkspace,
+    /// Scratch for the gradients (and for other per-motion work of the caller).
+    pub scratch: SampleWorkspace,
+    /// The last evaluation (with snapshots).
+    pub eval: Evaluation,
+    /// The x whose complete evaluation `eval` holds, when `holds`.
+    held: Vec<f64>,
+    holds: bool,
+}
+
+impl<'p> MotionEvaluator<'p> {
+    /// An evaluator for motions shaped like `template`.
+    pub fn new(problem: &'p FeasibilityProblem, template: &SplineMotion) -> Self {
+        Self {
+            problem,
+            motion: template.clone(),
+            ws: SampleWorkspace::new(&problem.body),
+            scratch: SampleWorkspace::new(&problem.body),
+            eval: Evaluation::default(),
+            held: Vec::new(),
+            holds: false,
+        }
+    }
+
+    /// K at every sample of the motion x into `self.eval` (skipped when it already holds x's
+    /// evaluation and gradients are asked), then with `gradients` every ∇Kᵢ.
+    pub fn evaluate(&mut self, x: &[f64], gradients: bool) -> Result<(), String> {
+        if !(gradients && self.holds && self.held == x) {
+            self.holds = false;
+            self.motion.set_from_vector(x);
+            self.problem
+                .evaluate_samples(&self.motion, &mut self.ws, true, &mut self.eval)?;
+            self.hold(x);
+        }
+        if gradients {
+            self.problem
+                .gradients_from_snapshots(self.motion.t_f, &mut self.scratch, &mut self.eval)?;
+        }
+        Ok(())
+    }
+
+    /// Whether max K of the motion x is ≤ `threshold` (N²·m²), stopping at the first sample
+    /// above it (see [`FeasibilityProblem::evaluate_samples_below`]).
+    pub fn evaluate_below(&mut self, x: &[f64], threshold: f64) -> Result<bool, String> {
+        self.holds = false;
+        self.motion.set_from_vector(x);
+        let below = self
+            .problem
+            .evaluate_samples_below(&self.motion, &mut self.ws, true, threshold, &mut self.eval)?;
+        if below {
+            self.hold(x);
+        }
+        Ok(below)
+    }
+
+    fn hold(&mut self, x: &[f64]) {
+        self.held.clear();
+        self.held.extend_from_slice(x);
+        self.holds = true;
+    }
+}
+
 /// What a sample's gradient needs from the sequential pass.
 #[derive(Clone, Debug, Default)]
 pub struct SampleBase {

@@ -15,5 +15,6 @@ pub mod quasi_newton;
 pub mod repair;
 pub mod sample;
 pub mod spacetime;
+pub mod spline_fit;
 pub mod sqp;
 pub mod static_optimization;

@@ -10,7 +10,7 @@ use std::time::Instant;
 use argmin::core::observers::{Observe, ObserverMode};
 use argmin::core::{Error as ArgminError, Executor, KV, State, TerminationReason};
 
-use crate::feasibility::{Evaluation, FeasibilityProblem};
+use crate::feasibility::{Evaluation, FeasibilityProblem, MotionEvaluator};
 use crate::motion::SplineMotion;
 use crate::sample::SampleWorkspace;
 use crate::sqp::{MinimaxProblem, MinimaxSqp, SqpSettings, SqpState};
@@ -20,30 +20,16 @@ pub const DEFAULT_EPSILON: f64 = 1.0;
 
 /// The feasibility problem as the SQP sees it.
 pub struct RepairProblem<'p> {
-    problem: &'p FeasibilityProblem,
-    motion: SplineMotion,
-    ws: SampleWorkspace,
-    scratch: SampleWorkspace,
-    eval: Evaluation,
+    evaluator: MotionEvaluator<'p>,
     scale: f64,
-    /// The x of the evaluation (with snapshots) now held in `eval`, if any: the SQP asks for
-    /// the gradients at the point its line search just evaluated, which then costs no second
-    /// pass over the samples.
-    evaluated: Option<Vec<f64>>,
 }
 
 impl<'p> RepairProblem<'p> {
     /// Wraps `problem` for motions shaped like `template`.
     pub fn new(problem: &'p FeasibilityProblem, template: &SplineMotion) -> Self {
-        let scale = problem.body.weight * problem.body.weight;
         Self {
-            problem,
-            motion: template.clone(),
-            ws: SampleWorkspace::new(&problem.body),
-            scratch: SampleWorkspace::new(&problem.body),
-            eval: Evaluation::default(),
-            scale,
-            evaluated: None,
+            evaluator: MotionEvaluator::new(problem, template),
+            scale: problem.body.weight * problem.body.weight,
         }
     }
 
@@ -55,53 +41,32 @@ impl<'p> RepairProblem<'p> {
 
 impl MinimaxProblem for RepairProblem<'_> {
     fn n_variables(&self) -> usize {
-        self.problem.n_variables()
+        self.evaluator.problem.n_variables()
     }
 
     fn lower(&self) -> &[f64] {
-        &self.problem.lower
+        &self.evaluator.problem.lower
     }
 
     fn upper(&self) -> &[f64] {
-        &self.problem.upper
+        &self.evaluator.problem.upper
     }
 
     fn evaluate_below(&mut self, x: &[f64], threshold: f64, k: &mut Vec<f64>) -> Result<bool, String> {
-        self.evaluated = None;
-        self.motion.set_from_vector(x);
-        let below = self.problem.evaluate_samples_below(
-            &self.motion,
-            &mut self.ws,
-            true,
-            threshold * self.scale,
-            &mut self.eval,
-        )?;
-        if below {
-            self.evaluated = Some(x.to_vec());
-        }
+        let below = self.evaluator.evaluate_below(x, threshold * self.scale)?;
         k.clear();
-        k.extend(self.eval.samples.iter().map(|s| s.k / self.scale));
+        k.extend(self.evaluator.eval.samples.iter().map(|s| s.k / self.scale));
         Ok(below)
     }
 
     fn evaluate(&mut self, x: &[f64], gradients: bool, k: &mut Vec<f64>, g: &mut Vec<Vec<f64>>) -> Result<(), String> {
-        let reuse = gradients && self.evaluated.as_deref() == Some(x);
-        if !reuse {
-            self.evaluated = None;
-            self.motion.set_from_vector(x);
-            self.problem
-                .evaluate_samples(&self.motion, &mut self.ws, true, &mut self.eval)?;
-            self.evaluated = Some(x.to_vec());
-        }
-        if gradients {
-            self.problem
-                .gradients_from_snapshots(self.motion.t_f, &mut self.scratch, &mut self.eval)?;
-        }
+        self.evaluator.evaluate(x, gradients)?;
+        let eval = &self.evaluator.eval;
         k.clear();
-        k.extend(self.eval.samples.iter().map(|s| s.k / self.scale));
+        k.extend(eval.samples.iter().map(|s| s.k / self.scale));
         if gradients {
-            g.resize(self.eval.gradients.len(), Vec::new());
-            for (gi, src) in g.iter_mut().zip(&self.eval.gradients) {
+            g.resize(eval.gradients.len(), Vec::new());
+            for (gi, src) in g.iter_mut().zip(&eval.gradients) {
                 gi.clear();
                 gi.extend(src.iter().map(|v| v / self.scale));
             }

@@ -9,7 +9,7 @@ use argmin::core::observers::{Observe, ObserverMode};
 use argmin::core::{Error as ArgminError, Executor, KV, State, TerminationReason};
 
 use crate::constrained_sqp::{ConstrainedProblem, ConstrainedSqp, ConstrainedState};
-use crate::feasibility::{Evaluation, FeasibilityProblem};
+use crate::feasibility::{Evaluation, FeasibilityProblem, MotionEvaluator};
 use crate::motion::SplineMotion;
 use crate::objective::Objective;
 use crate::sample::{NO_ZMP_DISTANCE, SampleWorkspace};
@@ -26,16 +26,10 @@ use crate::sample::{NO_ZMP_DISTANCE, SampleWorkspace};
 pub struct SpacetimeProblem<'p> {
     problem: &'p FeasibilityProblem,
     objective: &'p Objective,
-    motion: SplineMotion,
-    ws: SampleWorkspace,
-    scratch: SampleWorkspace,
-    eval: Evaluation,
+    evaluator: MotionEvaluator<'p>,
     k_scale: f64,
     j_scale: f64,
     epsilon: f64,
-    /// The x of the evaluation (with snapshots) now held in `eval`, if any (the SQP asks for
-    /// the gradients at the point its line search just evaluated).
-    evaluated: Option<Vec<f64>>,
 }
 
 impl ConstrainedProblem for SpacetimeProblem<'_> {
@@ -59,20 +53,11 @@ impl ConstrainedProblem for SpacetimeProblem<'_> {
         k: &mut Vec<f64>,
         g: &mut Vec<Vec<f64>>,
     ) -> Result<f64, String> {
-        if !(gradients && self.evaluated.as_deref() == Some(x)) {
-            self.evaluated = None;
-            self.motion.set_from_vector(x);
-            self.problem
-                .evaluate_samples(&self.motion, &mut self.ws, true, &mut self.eval)?;
-            self.evaluated = Some(x.to_vec());
-        }
-        if gradients {
-            self.problem
-                .gradients_from_snapshots(self.motion.t_f, &mut self.scratch, &mut self.eval)?;
-        }
+        self.evaluator.evaluate(x, gradients)?;
         k.clear();
         k.extend(
-            self.eval
+            self.evaluator
+                .eval
                 .samples
                 .iter()
                 .map(|s| (s.k / self.k_scale + SQRT_OFFSET).sqrt()),
@@ -82,12 +67,13 @@ impl ConstrainedProblem for SpacetimeProblem<'_> {
         let bound = self.epsilon();
         let allowed = self.epsilon.sqrt() / self.problem.body.weight;
         let supported: Vec<bool> = self
+            .evaluator
             .eval
             .samples
             .iter()
             .map(|s| s.zmp_distance != NO_ZMP_DISTANCE)
             .collect();
-        for (s, on) in self.eval.samples.iter().zip(&supported) {
+        for (s, on) in self.evaluator.eval.samples.iter().zip(&supported) {
             k.push(if *on {
                 bound + (s.zmp_distance - allowed) / ZMP_DISTANCE_SCALE
             } else {
@@ -97,18 +83,18 @@ impl ConstrainedProblem for SpacetimeProblem<'_> {
         // Planted feet: each residual component within the distance at which the planted term
         // alone reaches ε (both signs).
         let tol = self.epsilon.sqrt() / self.problem.body.weight;
-        for res in &self.eval.planted_residuals {
+        for res in &self.evaluator.eval.planted_residuals {
             for r in res {
                 k.push(bound + (r - tol) / ZMP_DISTANCE_SCALE);
                 k.push(bound + (-r - tol) / ZMP_DISTANCE_SCALE);
             }
         }
         if gradients {
-            let ns = self.eval.samples.len();
-            let np: usize = self.eval.planted_residuals.iter().map(|r| 2 * r.len()).sum();
+            let ns = self.evaluator.eval.samples.len();
+            let np: usize = self.evaluator.eval.planted_residuals.iter().map(|r| 2 * r.len()).sum();
             g.resize(2 * ns + np, Vec::new());
             let mut row = 2 * ns;
-            for rows in &self.eval.planted_gradients {
+            for rows in &self.evaluator.eval.planted_gradients {
                 for src in rows {
                     for sign in [1.0, -1.0] {
                         g[row].clear();
@@ -120,11 +106,19 @@ impl ConstrainedProblem for SpacetimeProblem<'_> {
             for i in 0..ns {
                 let c = k[i];
                 g[i].clear();
-                g[i].extend(self.eval.gradients[i].iter().map(|v| v / (self.k_scale * 2.0 * c)));
+                g[i].extend(
+                    self.evaluator.eval.gradients[i]
+                        .iter()
+                        .map(|v| v / (self.k_scale * 2.0 * c)),
+                );
                 let gz = &mut g[ns + i];
                 gz.clear();
                 if supported[i] {
-                    gz.extend(self.eval.zmp_gradients[i].iter().map(|v| v / ZMP_DISTANCE_SCALE));
+                    gz.extend(
+                        self.evaluator.eval.zmp_gradients[i]
+                            .iter()
+                            .map(|v| v / ZMP_DISTANCE_SCALE),
+                    );
                 } else {
                     gz.resize(self.n_variables(), 0.0);
                 }
@@ -133,8 +127,8 @@ impl ConstrainedProblem for SpacetimeProblem<'_> {
         }
         let j = self.objective.evaluate(
             self.problem,
-            &self.motion,
-            &mut self.scratch,
+            &self.evaluator.motion,
+            &mut self.evaluator.scratch,
             gradients.then_some(&mut gj[..]),
         )?;
         if gradients {
@@ -242,14 +236,10 @@ pub fn optimize_with_progress<F: FnMut(&OptimizeProgress) + 'static>(
     let sp = SpacetimeProblem {
         problem,
         objective,
-        motion: motion.clone(),
-        ws: SampleWorkspace::new(&problem.body),
-        scratch: SampleWorkspace::new(&problem.body),
-        eval: Evaluation::default(),
+        evaluator: MotionEvaluator::new(problem, motion),
         k_scale,
         j_scale,
         epsilon,
-        evaluated: None,
     };
     let solver = ConstrainedSqp::new(0.1, 10.0, cancel);
     let observer = SpacetimeObserver {

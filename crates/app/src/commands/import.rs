@@ -48,7 +48,7 @@ use super::Angles;
 use super::export::extension;
 use crate::contact_detection::detect_contacts;
 use crate::model_source::load_model;
-use crate::spline_fit::fit_samples;
+use sinew_optim::spline_fit::fit_samples;
 
 /// The stance of the imported project's contact schedule.
 #[derive(Clone, Copy, Debug, ValueEnum)]

@@ -46,7 +46,7 @@ use sinew_optim::sample::SampleWorkspace;
 use sinew_optim::spacetime::{OptimizeProgress, optimize_with_progress};
 
 use super::muscle_edit_args::MuscleEditArgs;
-use crate::spline_fit::fit_samples;
+use sinew_optim::spline_fit::fit_samples;
 
 /// Exit status of an optimization that ends infeasible.
 pub const EXIT_INFEASIBLE: u8 = 2;

@@ -7,8 +7,8 @@
 //! decides where the samples leave a control point undetermined (more control points than the
 //! samples support). The normal equations are solved by Cholesky.
 
-use sinew_optim::bspline::CubicBasis;
-use sinew_optim::motion::SplineMotion;
+use crate::bspline::CubicBasis;
+use crate::motion::SplineMotion;
 
 /// The motion with `control_points` per DOF that best fits `values[d][i]` at normalized times
 /// `u[i]` (in [0, 1]) in least squares (see the module doc), ending at `t_f` seconds.
