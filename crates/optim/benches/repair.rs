@@ -83,7 +83,11 @@ fn bench_sqp_iteration(c: &mut Criterion) {
     group.bench_function(format!("first n_s={ns} vars={nv}"), |b| {
         b.iter_batched(
             || {
-                let mut op = Problem::new(RepairProblem::new(&problem, &motion));
+                let mut op = Problem::new(RepairProblem::new(
+                    &problem,
+                    &motion,
+                    sinew_optim::repair::DEFAULT_EPSILON,
+                ));
                 let mut solver = MinimaxSqp::new(SqpSettings::default(), Arc::new(AtomicBool::new(false)));
                 let (state, _) = solver
                     .init(&mut op, SqpState::new().param(x0.clone()))

@@ -1,7 +1,13 @@
 //! Feasibility repair (paper §7, eqs 31–34): drive max K to ε with the minimax SQP, starting
-//! from the user's motion. K is scaled by (body weight × 1 m)² inside the solver so that x's
-//! angles, metres and seconds and the K values are all of order one; ε and every reported K are
-//! in N²·m².
+//! from the user's motion. ε and every reported K are in N²·m².
+//!
+//! The SQP minimizes max √(Kᵢ/W² + δ) (W: body weight × 0.5 m, δ = ε/100 W²) rather than max Kᵢ
+//! itself: a monotone transform, so the same minimax points and the same stop (max K ≤ ε exactly
+//! when max √(Kᵢ/W² + δ) ≤ √(ε/W² + δ)), but K is a sum of squared torques, so its square root
+//! is close to linear in x and the step QP's linearization stays honest all the way down. With
+//! K itself the linear model of each squared residual halves as the residual does, and the last
+//! decade of the repair crawled: the kick took 93 iterations, 77 of them between max K = 6 and
+//! ε = 1. Scaling by W makes x's angles, metres and seconds and the values of order one.
 
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -18,24 +24,42 @@ use crate::sqp::{MinimaxProblem, MinimaxSqp, SqpSettings, SqpState};
 /// Default ε (N²·m²): the largest K accepted as feasible — τ_ext and s of about 1 N·m.
 pub const DEFAULT_EPSILON: f64 = 1.0;
 
-/// The feasibility problem as the SQP sees it.
+/// δ as a fraction of ε (see the module's documentation).
+const SQRT_OFFSET: f64 = 0.01;
+
+/// The lever arm (m) of the body weight that K's square root is measured in: W = weight × this.
+/// Half a metre puts the kick's √(K/W²) near 0.2 at the start (on the order of the steps, with
+/// H₀ = I) and needed the fewest iterations among the 0.2–1 m tried (56 at 0.5 m, 58 at 0.33 m,
+/// 63 at 0.2 m, 69 at 1 m).
+const LEVER_ARM: f64 = 0.5;
+
+/// The feasibility problem as the SQP sees it: each sample's value is √(Kᵢ/W² + δ).
 pub struct RepairProblem<'p> {
     evaluator: MotionEvaluator<'p>,
     scale: f64,
+    offset: f64,
 }
 
 impl<'p> RepairProblem<'p> {
-    /// Wraps `problem` for motions shaped like `template`.
-    pub fn new(problem: &'p FeasibilityProblem, template: &SplineMotion) -> Self {
+    /// Wraps `problem` for motions shaped like `template`, with the feasibility threshold
+    /// `epsilon` (N²·m², which sets δ).
+    pub fn new(problem: &'p FeasibilityProblem, template: &SplineMotion, epsilon: f64) -> Self {
+        let scale = (LEVER_ARM * problem.body.weight).powi(2);
         Self {
             evaluator: MotionEvaluator::new(problem, template),
-            scale: problem.body.weight * problem.body.weight,
+            scale,
+            offset: SQRT_OFFSET * epsilon.max(0.0) / scale,
         }
     }
 
-    /// The factor K is divided by inside the solver.
-    pub fn scale(&self) -> f64 {
-        self.scale
+    /// The solver's value of a sample with K = `k` (N²·m²).
+    pub fn value_of_k(&self, k: f64) -> f64 {
+        (k.max(0.0) / self.scale + self.offset).sqrt()
+    }
+
+    /// K (N²·m²) of a sample whose solver value is `v`: the inverse of [`Self::value_of_k`].
+    pub fn k_of_value(&self, v: f64) -> f64 {
+        ((v * v - self.offset) * self.scale).max(0.0)
     }
 }
 
@@ -53,22 +77,32 @@ impl MinimaxProblem for RepairProblem<'_> {
     }
 
     fn evaluate_below(&mut self, x: &[f64], threshold: f64, k: &mut Vec<f64>) -> Result<bool, String> {
-        let below = self.evaluator.evaluate_below(x, threshold * self.scale)?;
+        let below = self.evaluator.evaluate_below(x, self.k_of_value(threshold.max(0.0)))?;
         k.clear();
-        k.extend(self.evaluator.eval.samples.iter().map(|s| s.k / self.scale));
+        let (scale, offset) = (self.scale, self.offset);
+        k.extend(
+            self.evaluator
+                .eval
+                .samples
+                .iter()
+                .map(|s| (s.k.max(0.0) / scale + offset).sqrt()),
+        );
         Ok(below)
     }
 
     fn evaluate(&mut self, x: &[f64], gradients: bool, k: &mut Vec<f64>, g: &mut Vec<Vec<f64>>) -> Result<(), String> {
         self.evaluator.evaluate(x, gradients)?;
         let eval = &self.evaluator.eval;
+        let (scale, offset) = (self.scale, self.offset);
         k.clear();
-        k.extend(eval.samples.iter().map(|s| s.k / self.scale));
+        k.extend(eval.samples.iter().map(|s| (s.k.max(0.0) / scale + offset).sqrt()));
         if gradients {
+            // ∇√(K/W² + δ) = ∇K / (2 W² √(K/W² + δ)).
             g.resize(eval.gradients.len(), Vec::new());
-            for (gi, src) in g.iter_mut().zip(&eval.gradients) {
+            for ((gi, src), v) in g.iter_mut().zip(&eval.gradients).zip(k.iter()) {
+                let factor = 1.0 / (2.0 * scale * v);
                 gi.clear();
-                gi.extend(src.iter().map(|v| v / self.scale));
+                gi.extend(src.iter().map(|d| d * factor));
             }
         }
         Ok(())
@@ -90,6 +124,7 @@ pub struct RepairProgress {
 pub struct ProgressObserver<F: FnMut(&RepairProgress)> {
     callback: F,
     scale: f64,
+    offset: f64,
 }
 
 impl<F: FnMut(&RepairProgress)> Observe<SqpState> for ProgressObserver<F> {
@@ -97,7 +132,7 @@ impl<F: FnMut(&RepairProgress)> Observe<SqpState> for ProgressObserver<F> {
         let x = state.get_param().cloned().unwrap_or_default();
         (self.callback)(&RepairProgress {
             iteration: state.get_iter(),
-            max_k: state.get_cost() * self.scale,
+            max_k: ((state.get_cost().powi(2) - self.offset) * self.scale).max(0.0),
             x,
         });
         Ok(())
@@ -158,23 +193,20 @@ pub fn repair<F: FnMut(&RepairProgress) + 'static>(
     on_iterate: F,
 ) -> Result<RepairResult, String> {
     let start = Instant::now();
-    let mut sqp_problem = RepairProblem::new(problem, motion);
-    let scale = sqp_problem.scale();
+    let mut sqp_problem = RepairProblem::new(problem, motion, settings.epsilon);
     let x0 = motion.to_vector();
     let (mut k0, mut g0) = (Vec::new(), Vec::new());
     sqp_problem.evaluate(&x0, false, &mut k0, &mut g0)?;
-    let initial_max_k = k0.iter().copied().fold(0.0, f64::max) * scale;
+    let initial_max_k = sqp_problem.k_of_value(k0.iter().copied().fold(0.0, f64::max));
+    let target = sqp_problem.value_of_k(settings.epsilon);
     let solver = MinimaxSqp::new(settings.sqp.clone(), cancel);
     let observer = ProgressObserver {
         callback: on_iterate,
-        scale,
+        scale: sqp_problem.scale,
+        offset: sqp_problem.offset,
     };
     let result = Executor::new(sqp_problem, solver)
-        .configure(|s| {
-            s.param(x0)
-                .max_iters(settings.max_iterations)
-                .target_cost(settings.epsilon / scale)
-        })
+        .configure(|s| s.param(x0).max_iters(settings.max_iterations).target_cost(target))
         .add_observer(observer, ObserverMode::Always)
         .run()
         .map_err(|e| format!("feasibility repair failed: {e}"))?;
