@@ -12,7 +12,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use crate::quasi_newton::BlockBfgs;
 use argmin::core::{Error as ArgminError, IterState, KV, Problem, Solver, State, TerminationReason, TerminationStatus};
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use clarabel::solver::{DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 
 /// A constrained problem: an objective and the constraint functions Kᵢ.
 pub trait ConstrainedProblem {
@@ -146,11 +146,7 @@ fn solve_step(
     for j in 0..n {
         b.push((x[j] - lower[j]).max(0.0).min(trust));
     }
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .max_iter(100)
-        .build()
-        .map_err(|e| format!("{e:?}"))?;
+    let settings = crate::sqp::step_qp_settings()?;
     let mut solver = DefaultSolver::new(&p, &q, &a, &b, &[SupportedConeT::NonnegativeConeT(rows)], settings)
         .map_err(|e| e.to_string())?;
     solver.solve();

@@ -16,7 +16,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use crate::quasi_newton::BlockBfgs;
 use argmin::core::{Error as ArgminError, IterState, KV, Problem, Solver, State, TerminationReason, TerminationStatus};
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
 use nalgebra::{DMatrix, DVector};
 
 /// A problem the minimax SQP can solve.
@@ -212,6 +214,20 @@ fn solve_step_dual(
     })
 }
 
+/// Clarabel's settings for an SQP's step QP, whose P is the dense quasi-Newton matrix: faer's
+/// supernodal LDLᵀ, which factors the dense block with blocked kernels (QDLDL's column-by-column
+/// elimination took twice as long on the kick's 205 variables: 23 ms against 13 ms a step QP,
+/// measured inside the repair), on one thread so that results do not depend on the machine.
+pub(crate) fn step_qp_settings() -> Result<DefaultSettings<f64>, String> {
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(100)
+        .direct_solve_method("faer".to_owned())
+        .max_threads(1)
+        .build()
+        .map_err(|e| format!("{e:?}"))
+}
+
 fn solve_step(
     h: &BlockBfgs,
     k: &[f64],
@@ -258,11 +274,7 @@ fn solve_step(
     for j in 0..n {
         b.push((x[j] - lower[j]).max(0.0).min(trust));
     }
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .max_iter(100)
-        .build()
-        .map_err(|e| format!("{e:?}"))?;
+    let settings = step_qp_settings()?;
     let cones = [SupportedConeT::NonnegativeConeT(rows)];
     let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| e.to_string())?;
     solver.solve();
