@@ -17,8 +17,8 @@
 //! last frames bit for bit), and fits the spline to them ([`SplineMotion::from_keyframes`]).
 //! The DOFs are the model's independent coordinates in model order; t_f is the motion's
 //! duration (last time − first time; the motion is shifted to start at t = 0); the contact
-//! schedule is one stance throughout. The project has no place for a dense reference
-//! trajectory, so only the keyframes and the fitted spline are kept.
+//! schedule is one stance throughout. Every frame is kept as the project's `reference` (the
+//! dense θ_u of the closeness objective, times shifted to start at 0).
 
 use sinew_core::Model;
 use sinew_core::coordinate_table::{AngleUnits, coordinates_from_storage};
@@ -27,7 +27,7 @@ use sinew_core::storage::Storage;
 
 use crate::contact::{ContactSchedule, Stance};
 use crate::motion::{Keyframe, SplineMotion};
-use crate::project::{DEFAULT_SAMPLES, DEFAULT_T_F_RANGE, Project};
+use crate::project::{ByDof, DEFAULT_SAMPLES, DEFAULT_T_F_RANGE, Project, ReferenceTrajectory};
 
 /// The default export frame rate (frames per second).
 pub const DEFAULT_FPS: f64 = 60.0;
@@ -285,6 +285,19 @@ pub fn project_from_storage(
         ContactSchedule::constant(settings.stance),
         &motion,
     )?;
+    // Every frame, as the closeness objective's θ_u (eqs 36–37): the keyframes and the spline
+    // through them keep only a few of them.
+    project.reference = Some(ReferenceTrajectory {
+        times: time.iter().map(|t| t - t0).collect(),
+        values: ByDof(
+            project
+                .dofs
+                .iter()
+                .cloned()
+                .zip(dofs.iter().map(|&c| trajectory.frames.iter().map(|q| q[c]).collect()))
+                .collect(),
+        ),
+    });
     project.solver.n_samples = DEFAULT_SAMPLES.min(time.len());
     let [lo, hi] = DEFAULT_T_F_RANGE;
     if !(lo..=hi).contains(&t_f) {
@@ -400,6 +413,13 @@ mod tests {
         }
         assert!(imported.missing.is_empty());
         assert!(imported.unmatched_columns.is_empty());
+        // Every frame is the reference, exactly as exported.
+        let reference = p.reference.as_ref().expect("a reference trajectory");
+        assert_eq!(reference.times, back.time);
+        for (name, values) in &reference.values.0 {
+            let column = back.column_by_label(name).expect("an exported column");
+            assert_eq!(&values[..], column, "{name}");
+        }
     }
 
     #[test]

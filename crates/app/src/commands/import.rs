@@ -2,7 +2,8 @@
 //!
 //! **OpenSim coordinate tables** (`.mot`/`.sto`): the model's independent coordinates as DOFs, N
 //! keyframes at evenly spaced times (linear interpolation between frames), the spline fitted to
-//! them, t_f the motion's duration, one stance throughout.
+//! them, t_f the motion's duration, one stance throughout; `reference`, every frame (the dense θ_u
+//! of the closeness objective).
 //!
 //! **Skeleton motions**: BVH (`.bvh`; the synthetic T-pose first frame of the cgspeed CMU release
 //! is dropped), glTF 2.0 (`.gltf`, `.glb`) and VRM (`.vrm`; its humanoid's `humanBones` are read
