@@ -1,8 +1,8 @@
 //! Spacetime optimization (paper §8, eq 38): from a feasible motion, minimize an objective while
 //! every Kᵢ stays ≤ ε, with the constrained SQP.
 
-use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use argmin::core::observers::{Observe, ObserverMode};
@@ -242,8 +242,21 @@ pub fn optimize_with_progress<F: FnMut(&OptimizeProgress) + 'static>(
         epsilon,
     };
     let solver = ConstrainedSqp::new(0.1, 10.0, cancel);
+    // The iterates the merit function counts as feasible, kept as fall-backs: the ℓ∞ merit
+    // may end on an iterate a hair over ε (a start within ε must not come back outside it).
+    let feasible_iterates = Arc::new(Mutex::new(Vec::<(f64, Vec<f64>)>::new()));
+    let kept = Arc::clone(&feasible_iterates);
+    let mut on_iterate = on_iterate;
     let observer = SpacetimeObserver {
-        callback: on_iterate,
+        callback: move |p: &OptimizeProgress| {
+            if p.within_epsilon
+                && !p.x.is_empty()
+                && let Ok(mut k) = kept.lock()
+            {
+                k.push((p.objective, p.x.clone()));
+            }
+            on_iterate(p);
+        },
         j_scale,
         scaled_objective: initial_objective / j_scale,
     };
@@ -264,6 +277,23 @@ pub fn optimize_with_progress<F: FnMut(&OptimizeProgress) + 'static>(
     let mut scratch = SampleWorkspace::new(&problem.body);
     let mut eval = Evaluation::default();
     problem.evaluate(&out, &mut ws, &mut scratch, false, &mut eval)?;
+    if eval.max_k() > epsilon {
+        // The best iterate within ε instead, by objective; the start motion last.
+        let mut candidates = feasible_iterates.lock().map(|k| k.clone()).unwrap_or_default();
+        candidates.sort_by(|a, b| a.0.total_cmp(&b.0));
+        candidates.push((initial_objective, motion.to_vector()));
+        let mut trial = motion.clone();
+        let mut trial_eval = Evaluation::default();
+        for (_, x) in candidates {
+            trial.set_from_vector(&x);
+            problem.evaluate(&trial, &mut ws, &mut scratch, false, &mut trial_eval)?;
+            if trial_eval.max_k() <= epsilon {
+                out = trial;
+                eval = trial_eval;
+                break;
+            }
+        }
+    }
     let final_objective = objective.evaluate(problem, &out, &mut ws, None)?;
     let final_max_k = eval.max_k();
     Ok(OptimizeResult {

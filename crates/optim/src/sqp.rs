@@ -1,11 +1,15 @@
 //! A minimax SQP (paper eqs 31–34, DESIGN §5) as an argmin `Solver`: minimize Φ(x) = maxᵢ Kᵢ(x)
 //! subject to bounds. Each iteration solves, with Clarabel, the epigraph QP
 //!
-//! `min_{d,γ} ½ dᵀHd + γ  s.t.  Kᵢ + ∇Kᵢᵀd ≤ γ,  x_min ≤ x + d ≤ x_max,  |d| ≤ Δ`,
+//! `min_{d,γ} ½ dᵀHd + γ  s.t.  Kᵢ + ∇Kᵢᵀd ≤ γ,  x_min ≤ x + d ≤ x_max,  |Lᵀd| ≤ Δ`,
 //!
 //! line-searches on Φ (Armijo on the QP's predicted decrease γ − Φ), and updates H by BFGS with
 //! Powell's damping (H₀ = I) on the gradient of the Lagrangian Σ μᵢ Kᵢ (μ: the QP's multipliers).
-//! A box trust region Δ keeps early BFGS steps sane and shrinks when a line search fails.
+//! A box trust region Δ in H's metric (H = LLᵀ; the plain box on d while H = I) keeps early BFGS
+//! steps sane and shrinks when a line search fails. The QP is solved in e = Lᵀd, where P is the
+//! identity: on the kick (205 variables) that took the step QP from 13 ms with H's dense block
+//! in Clarabel's KKT system to a few, and the repair from 61 iterations in 3.2 s to 58 in 2.2 s
+//! (same loaded machine, back to back).
 //!
 //! The iteration logic knows nothing of muscles: problems implement [`MinimaxProblem`]
 //! (Clarabel.rs's split of solver core and problem, DESIGN §9).
@@ -130,11 +134,13 @@ struct Step {
     multipliers: Vec<f64>,
 }
 
-/// The step QP through its dual when no bound or trust-region row is active: with H = LLᵀ,
-/// `d = −H⁻¹Gᵀμ` and the multipliers solve `min ½μᵀ(GH⁻¹Gᵀ)μ − Kᵀμ, μ ≥ 0, Σμ = 1`, a QP in
-/// n_s variables instead of n. If the resulting d leaves the box, `None` (the caller solves the
-/// full QP). Same optimum as the full QP whenever it returns.
-fn solve_step_dual(
+/// The step QP in the scaled variables e = Lᵀd (H = LLᵀ): `min ½|e|² + γ  s.t.
+/// (L⁻¹∇Kᵢ)ᵀe − γ ≤ −Kᵢ, |e| ≤ Δ` plus the rows of x's bounds that a step inside the box can reach
+/// (`x_min ≤ x + L⁻ᵀe ≤ x_max`). P is the identity and the sample rows n_s × n, so Clarabel
+/// factors a sparse KKT system instead of one with H's dense n × n block; the box trust region
+/// lives in H's metric (the usual scaled trust region: with H = I it is the plain box). The
+/// multipliers of the sample rows are those of the same constraints on d.
+fn solve_step_scaled(
     h: &BlockBfgs,
     k: &[f64],
     g: &[Vec<f64>],
@@ -142,75 +148,101 @@ fn solve_step_dual(
     lower: &[f64],
     upper: &[f64],
     trust: f64,
-) -> Option<Step> {
+) -> Result<Step, String> {
     let n = x.len();
     let ns = k.len();
-    let chol = h.dense().cholesky()?;
+    let chol = h
+        .dense()
+        .cholesky()
+        .ok_or("the quasi-Newton matrix is not positive definite")?;
+    let l = chol.l();
+    // Sample rows: L⁻¹∇Kᵢ, by forward substitution (column i of L⁻¹Gᵀ).
     let mut gt = DMatrix::zeros(n, ns);
     for (i, gi) in g.iter().enumerate() {
-        for j in 0..n {
-            gt[(j, i)] = gi[j];
+        gt.column_mut(i).copy_from_slice(gi);
+    }
+    if !l.solve_lower_triangular_mut(&mut gt) {
+        return Err("the quasi-Newton matrix is singular".into());
+    }
+    // d = L⁻ᵀe: d_j = Σ_k (L⁻ᵀ)_jk e_k. Row j of L⁻ᵀ is column j of L⁻¹; |d_j| ≤ Δ‖row j‖₁.
+    let mut inv_t = DMatrix::identity(n, n);
+    if !l.solve_lower_triangular_mut(&mut inv_t) {
+        return Err("the quasi-Newton matrix is singular".into());
+    }
+    // inv_t now holds L⁻¹; (L⁻ᵀ)_jk = (L⁻¹)_kj.
+    let mut bound_rows: Vec<(usize, f64, f64)> = Vec::new(); // (j, sign, limit): sign·d_j ≤ limit
+    for j in 0..n {
+        let reach = trust * inv_t.column(j).iter().map(|v| v.abs()).sum::<f64>();
+        let room_up = (upper[j] - x[j]).max(0.0);
+        let room_down = (x[j] - lower[j]).max(0.0);
+        if room_up < reach {
+            bound_rows.push((j, 1.0, room_up));
+        }
+        if room_down < reach {
+            bound_rows.push((j, -1.0, room_down));
         }
     }
-    let w = chol.solve(&gt); // H⁻¹ Gᵀ
-    let q = gt.transpose() * &w; // G H⁻¹ Gᵀ
+    let nvar = n + 1;
+    let rows = ns + 2 * n + bound_rows.len();
+    // Column-major A: for variable e_k, the sample rows, the box rows, then the bound rows
+    // (sign·(L⁻ᵀ)_jk = sign·(L⁻¹)_kj).
     let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
-    for c in 0..ns {
-        for r in 0..=c {
-            let v = 0.5 * (q[(r, c)] + q[(c, r)]);
+    for kk in 0..n {
+        for i in 0..ns {
+            let v = gt[(kk, i)];
             if v != 0.0 {
-                rowval.push(r);
+                rowval.push(i);
                 nzval.push(v);
+            }
+        }
+        rowval.push(ns + kk);
+        nzval.push(1.0);
+        rowval.push(ns + n + kk);
+        nzval.push(-1.0);
+        for (r, &(j, sign, _)) in bound_rows.iter().enumerate() {
+            let v = inv_t[(kk, j)];
+            if v != 0.0 {
+                rowval.push(ns + 2 * n + r);
+                nzval.push(sign * v);
             }
         }
         colptr.push(rowval.len());
     }
-    let p = CscMatrix::new(ns, ns, colptr, rowval, nzval);
-    let lin: Vec<f64> = k.iter().map(|v| -v).collect();
-    // Rows: Σμ = 1 (zero cone), −μ ≤ 0.
-    let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
-    for c in 0..ns {
-        rowval.push(0);
-        nzval.push(1.0);
-        rowval.push(1 + c);
+    for i in 0..ns {
+        rowval.push(i);
         nzval.push(-1.0);
-        colptr.push(rowval.len());
     }
-    let a = CscMatrix::new(ns + 1, ns, colptr, rowval, nzval);
-    let mut b = vec![0.0; ns + 1];
-    b[0] = 1.0;
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .max_iter(100)
-        .build()
-        .ok()?;
-    let cones = [SupportedConeT::ZeroConeT(1), SupportedConeT::NonnegativeConeT(ns)];
-    let mut solver = DefaultSolver::new(&p, &lin, &a, &b, &cones, settings).ok()?;
+    colptr.push(rowval.len());
+    let a = CscMatrix::new(rows, nvar, colptr, rowval, nzval);
+    let mut b = Vec::with_capacity(rows);
+    b.extend(k.iter().map(|v| -v));
+    b.extend(std::iter::repeat_n(trust, 2 * n));
+    b.extend(bound_rows.iter().map(|r| r.2));
+    let p = CscMatrix::new(
+        nvar,
+        nvar,
+        (0..=nvar).map(|j| j.min(n)).collect(),
+        (0..n).collect(),
+        vec![1.0; n],
+    );
+    let mut q = vec![0.0; nvar];
+    q[n] = 1.0;
+    let cones = [SupportedConeT::NonnegativeConeT(rows)];
+    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, step_qp_settings()?).map_err(|e| e.to_string())?;
     solver.solve();
-    if !matches!(
-        solver.solution.status,
-        SolverStatus::Solved | SolverStatus::AlmostSolved
-    ) {
-        return None;
+    match solver.solution.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+        other => return Err(format!("the step QP stopped: {other:?}")),
     }
-    let mu: Vec<f64> = solver.solution.x.iter().map(|v| v.max(0.0)).collect();
-    let mu_v = DVector::from_column_slice(&mu);
-    let d_v = -(&w * mu_v);
-    let d: Vec<f64> = d_v.iter().copied().collect();
-    for j in 0..n {
-        if d[j] > (upper[j] - x[j]).min(trust) + 1e-12 || -d[j] > (x[j] - lower[j]).min(trust) + 1e-12 {
-            return None;
-        }
-    }
-    let gamma = g
-        .iter()
-        .zip(k)
-        .map(|(gi, ki)| ki + gi.iter().zip(&d).map(|(a, b)| a * b).sum::<f64>())
-        .fold(f64::NEG_INFINITY, f64::max);
-    Some(Step {
+    let sol = &solver.solution;
+    let e = DVector::from_column_slice(&sol.x[..n]);
+    let d = inv_t.transpose() * e;
+    // Within the bounds exactly (the QP's tolerance may leave a hair outside).
+    let d: Vec<f64> = (0..n).map(|j| d[j].clamp(lower[j] - x[j], upper[j] - x[j])).collect();
+    Ok(Step {
         d,
-        gamma,
-        multipliers: mu,
+        gamma: sol.x[n],
+        multipliers: sol.z[..ns].to_vec(),
     })
 }
 
@@ -228,6 +260,9 @@ pub(crate) fn step_qp_settings() -> Result<DefaultSettings<f64>, String> {
         .map_err(|e| format!("{e:?}"))
 }
 
+/// The step QP in d itself, with H's dense block in P and the trust region a box on d: the
+/// reference [`solve_step_scaled`] is tested against.
+#[cfg(test)]
 fn solve_step(
     h: &BlockBfgs,
     k: &[f64],
@@ -334,12 +369,8 @@ impl<O: MinimaxProblem> Solver<O, SqpState> for MinimaxSqp {
         let op = problem.problem.as_mut().ok_or_else(|| ArgminError::msg("no problem"))?;
         let x = state.take_param().ok_or_else(|| ArgminError::msg("no x"))?;
         let phi = max_of(&self.k);
-        let dual = solve_step_dual(&self.hessian, &self.k, &self.g, &x, op.lower(), op.upper(), self.trust);
-        let step = match dual {
-            Some(step) => Ok(step),
-            None => solve_step(&self.hessian, &self.k, &self.g, &x, op.lower(), op.upper(), self.trust),
-        }
-        .map_err(ArgminError::msg)?;
+        let step = solve_step_scaled(&self.hessian, &self.k, &self.g, &x, op.lower(), op.upper(), self.trust)
+            .map_err(ArgminError::msg)?;
         let predicted = step.gamma - phi;
         if predicted > -1e-14 * phi.abs().max(1e-300) {
             self.stop = Some(TerminationReason::SolverConverged);
@@ -506,9 +537,8 @@ mod tests {
         assert!(res.state.get_iter() <= 1);
     }
 
-    #[test]
-    fn the_dual_step_equals_the_full_step_qp_when_no_bound_is_active() {
-        // A random dense SPD H, 4 gradients in 6 variables, wide bounds.
+    /// A random SPD H (5 damped BFGS updates from I), 4 gradients in 6 variables.
+    fn random_step_data() -> (BlockBfgs, Vec<f64>, Vec<Vec<f64>>) {
         let n = 6;
         let mut h = BlockBfgs::new(n, None);
         let mut seed = 3u64;
@@ -523,18 +553,68 @@ mod tests {
         }
         let k = vec![0.5, 0.8, 0.3, 0.6];
         let g: Vec<Vec<f64>> = (0..4).map(|_| (0..n).map(|_| rnd()).collect()).collect();
+        (h, k, g)
+    }
+
+    #[test]
+    fn the_scaled_step_equals_the_step_qp_in_d_when_the_trust_region_is_inactive() {
+        let (h, k, g) = random_step_data();
+        let n = 6;
         let x = vec![0.0; n];
         let (lower, upper) = (vec![-10.0; n], vec![10.0; n]);
         let full = solve_step(&h, &k, &g, &x, &lower, &upper, 10.0).unwrap();
-        let dual = solve_step_dual(&h, &k, &g, &x, &lower, &upper, 10.0).expect("box inactive");
-        for (a, b) in full.d.iter().zip(&dual.d) {
+        let scaled = solve_step_scaled(&h, &k, &g, &x, &lower, &upper, 10.0).unwrap();
+        for (a, b) in full.d.iter().zip(&scaled.d) {
             assert!((a - b).abs() < 1e-6, "d: {a} vs {b}");
         }
-        assert!((full.gamma - dual.gamma).abs() < 1e-7);
-        for (a, b) in full.multipliers.iter().zip(&dual.multipliers) {
+        assert!((full.gamma - scaled.gamma).abs() < 1e-7);
+        for (a, b) in full.multipliers.iter().zip(&scaled.multipliers) {
             assert!((a - b).abs() < 1e-6, "μ: {a} vs {b}");
         }
-        // A tight trust region makes the dual step decline.
-        assert!(solve_step_dual(&h, &k, &g, &x, &lower, &upper, 1e-4).is_none());
+        // The step is not trivially small: the trust region of 10 is inactive, not the bounds.
+        assert!(full.d.iter().any(|v| v.abs() > 1e-2));
+    }
+
+    #[test]
+    fn with_h_the_identity_the_scaled_step_is_the_box_trust_region_step() {
+        let (_, k, g) = random_step_data();
+        let h = BlockBfgs::new(6, None);
+        let x = vec![0.0; 6];
+        let (lower, upper) = (vec![-10.0; 6], vec![10.0; 6]);
+        let full = solve_step(&h, &k, &g, &x, &lower, &upper, 0.05).unwrap();
+        let scaled = solve_step_scaled(&h, &k, &g, &x, &lower, &upper, 0.05).unwrap();
+        assert!(
+            full.d.iter().any(|v| (v.abs() - 0.05).abs() < 1e-6),
+            "the box is active"
+        );
+        for (a, b) in full.d.iter().zip(&scaled.d) {
+            assert!((a - b).abs() < 1e-6, "d: {a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn the_scaled_step_keeps_x_within_its_bounds() {
+        // x sits 1e-3 from its lower bound in every variable; the unconstrained step would
+        // leave by far more, whatever H.
+        let (h, k, g) = random_step_data();
+        let n = 6;
+        let x = vec![0.0; n];
+        let lower = vec![-1e-3; n];
+        let upper = vec![1e-3; n];
+        let full = solve_step(&h, &k, &g, &x, &lower, &upper, 10.0).unwrap();
+        let scaled = solve_step_scaled(&h, &k, &g, &x, &lower, &upper, 10.0).unwrap();
+        for j in 0..n {
+            assert!(scaled.d[j] >= -1e-3 && scaled.d[j] <= 1e-3, "d[{j}] = {}", scaled.d[j]);
+            assert!(
+                (full.d[j] - scaled.d[j]).abs() < 1e-6,
+                "d[{j}]: {} vs {}",
+                full.d[j],
+                scaled.d[j]
+            );
+        }
+        assert!(
+            scaled.d.iter().any(|v| (v.abs() - 1e-3).abs() < 1e-8),
+            "a bound is active"
+        );
     }
 }
