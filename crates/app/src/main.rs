@@ -5,6 +5,7 @@ mod commands;
 mod contact_detection;
 mod gui;
 mod model_source;
+mod report;
 
 use std::process::ExitCode;
 use std::time::Instant;
@@ -51,6 +52,11 @@ enum Command {
     Import(commands::ImportArgs),
     /// Export a project's motion as OpenSim coordinates (.mot/.sto), sampled at --fps.
     Export(commands::ExportArgs),
+    /// Figures of a project's motion in --out-dir: joint angles against the user's motion, K per
+    /// sample with ε, force/f^max of muscle groups, the ZMP path in the support polygon, fatigue
+    /// over repetitions (with --fatigue), a glTF of the motion, and an index.md with the key
+    /// numbers.
+    Report(commands::ReportArgs),
 }
 
 fn main() -> ExitCode {
@@ -71,6 +77,7 @@ fn main() -> ExitCode {
         },
         Some(Command::Import(a)) => commands::run_import(a),
         Some(Command::Export(a)) => commands::run_export(a),
+        Some(Command::Report(a)) => commands::run_report(a),
         None => gui::run(started),
     };
     match result {

@@ -140,6 +140,18 @@ pub struct SampleBase {
     has_previous: bool,
 }
 
+impl SampleBase {
+    /// The sample's solved muscle forces f (N, model muscle order).
+    pub fn forces(&self) -> &[f64] {
+        &self.forces
+    }
+
+    /// The sample's f^max per muscle (N, after the strength edits).
+    pub fn max_forces(&self) -> &[f64] {
+        &self.max
+    }
+}
+
 /// A motion's evaluation.
 #[derive(Clone, Debug, Default)]
 pub struct Evaluation {

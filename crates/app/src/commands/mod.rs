@@ -10,6 +10,7 @@ mod model_info;
 mod muscle_edit_args;
 mod optimize;
 mod repair;
+mod report;
 mod static_optimization;
 
 use std::path::PathBuf;
@@ -21,6 +22,7 @@ pub use import::{ImportArgs, run as run_import};
 pub use inverse_dynamics::{IdArgs, run as run_id};
 pub use optimize::{OptimizeArgs, run as run_optimize};
 pub use repair::{RepairArgs, run as run_repair};
+pub use report::{ReportArgs, run as run_report};
 pub use static_optimization::{SoArgs, run as run_so};
 
 /// `sinew model …`
