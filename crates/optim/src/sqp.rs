@@ -6,7 +6,8 @@
 //! line-searches on Φ (Armijo on the QP's predicted decrease γ − Φ), and updates H by BFGS with
 //! Powell's damping (H₀ = I) on the gradient of the Lagrangian Σ μᵢ Kᵢ (μ: the QP's multipliers).
 //! A box trust region Δ in H's metric (H = LLᵀ; the plain box on d while H = I) keeps early BFGS
-//! steps sane and shrinks when a line search fails. The QP is solved in e = Lᵀd, where P is the
+//! steps sane, shrinks to twice the accepted step after a partial step and to a quarter when a
+//! line search fails, and doubles after a full step. The QP is solved in e = Lᵀd, where P is the
 //! identity: on the kick (205 variables) that took the step QP from 13 ms with H's dense block
 //! in Clarabel's KKT system to a few, and the repair from 61 iterations in 3.2 s to 58 in 2.2 s
 //! (same loaded machine, back to back).
@@ -419,6 +420,11 @@ impl<O: MinimaxProblem> Solver<O, SqpState> for MinimaxSqp {
         std::mem::swap(&mut self.g, &mut self.g_trial);
         if alpha == 1.0 {
             self.trust = (self.trust * 2.0).min(4.0 * self.settings.trust_region);
+        } else {
+            // The model held for a step of α·Δ: the next trust region is twice that (the kick:
+            // 47 iterations in 1.7 s instead of 58 in 2.2 s keeping Δ, whose first trial failed
+            // at nearly every iteration; 1× gave 53 in 1.8 s, 4× 46 in 1.9 s).
+            self.trust = (2.0 * alpha * self.trust).clamp(self.settings.min_trust_region, self.trust);
         }
         let window = self.settings.stall_iterations;
         if window > 0 {
