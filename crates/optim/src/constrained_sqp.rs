@@ -10,9 +10,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::quasi_newton::BlockBfgs;
+use crate::step_qp::StepQp;
 use argmin::core::{Error as ArgminError, IterState, KV, Problem, Solver, State, TerminationReason, TerminationStatus};
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 
 /// A constrained problem: an objective and the constraint functions Kᵢ.
 pub trait ConstrainedProblem {
@@ -95,6 +94,8 @@ struct Step {
     predicted: f64,
 }
 
+/// The step QP (t = σ ≥ 0, the ℓ∞ violation, costing the penalty) through [`StepQp`]: in
+/// e = Lᵀd, with the trust region in H's metric.
 #[allow(clippy::too_many_arguments)]
 fn solve_step(
     h: &BlockBfgs,
@@ -108,63 +109,30 @@ fn solve_step(
     penalty: f64,
     trust: f64,
 ) -> Result<Step, String> {
-    let n = x.len();
-    let ns = k.len();
-    let nvar = n + 1; // d, σ
-    let p = h.upper_triangle(1);
-    let mut q = gj.to_vec();
-    q.push(penalty);
-    // Rows: ∇Kᵢᵀd − σ ≤ ε − Kᵢ; −σ ≤ 0; d ≤ min(u − x, Δ); −d ≤ min(x − l, Δ).
-    let rows = ns + 1 + 2 * n;
-    let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
-    for j in 0..n {
-        for (i, gi) in g.iter().enumerate() {
-            if gi[j] != 0.0 {
-                rowval.push(i);
-                nzval.push(gi[j]);
-            }
-        }
-        rowval.push(ns + 1 + j);
-        nzval.push(1.0);
-        rowval.push(ns + 1 + n + j);
-        nzval.push(-1.0);
-        colptr.push(rowval.len());
+    // Rows: ∇Kᵢᵀd − σ ≤ ε − Kᵢ; σ ≥ 0.
+    let rhs: Vec<f64> = k.iter().map(|v| epsilon - v).collect();
+    let sol = StepQp {
+        hessian: h,
+        linear: gj,
+        t_cost: penalty,
+        t_nonnegative: true,
+        rows: g,
+        rhs: &rhs,
+        x,
+        lower,
+        upper,
+        trust,
     }
-    for i in 0..ns {
-        rowval.push(i);
-        nzval.push(-1.0);
-    }
-    rowval.push(ns);
-    nzval.push(-1.0);
-    colptr.push(rowval.len());
-    let a = CscMatrix::new(rows, nvar, colptr, rowval, nzval);
-    let mut b: Vec<f64> = k.iter().map(|v| epsilon - v).collect();
-    b.push(0.0);
-    for j in 0..n {
-        b.push((upper[j] - x[j]).max(0.0).min(trust));
-    }
-    for j in 0..n {
-        b.push((x[j] - lower[j]).max(0.0).min(trust));
-    }
-    let settings = crate::sqp::step_qp_settings()?;
-    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &[SupportedConeT::NonnegativeConeT(rows)], settings)
-        .map_err(|e| e.to_string())?;
-    solver.solve();
-    match solver.solution.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => {}
-        other => return Err(format!("the step QP stopped: {other:?}")),
-    }
-    let sol = &solver.solution;
-    let d = sol.x[..n].to_vec();
-    let sigma = sol.x[n].max(0.0);
+    .solve()?;
+    let sigma = sol.t.max(0.0);
     // Predicted merit change: linearized J change + penalty × (new linearized violation − old).
     let old_violation = k.iter().copied().fold(0.0f64, |acc, v| acc.max(v - epsilon));
-    let lin_j: f64 = gj.iter().zip(&d).map(|(a, b)| a * b).sum();
+    let lin_j: f64 = gj.iter().zip(&sol.d).map(|(a, b)| a * b).sum();
     let predicted = lin_j + penalty * (sigma - old_violation);
     Ok(Step {
-        d,
+        d: sol.d,
         sigma,
-        multipliers: sol.z[..ns].to_vec(),
+        multipliers: sol.multipliers,
         predicted,
     })
 }

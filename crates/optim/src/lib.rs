@@ -18,3 +18,4 @@ pub mod spacetime;
 pub mod spline_fit;
 pub mod sqp;
 pub mod static_optimization;
+pub mod step_qp;

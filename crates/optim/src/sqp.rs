@@ -19,12 +19,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::quasi_newton::BlockBfgs;
+use crate::step_qp::StepQp;
 use argmin::core::{Error as ArgminError, IterState, KV, Problem, Solver, State, TerminationReason, TerminationStatus};
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
-use nalgebra::{DMatrix, DVector};
 
 /// A problem the minimax SQP can solve.
 pub trait MinimaxProblem {
@@ -135,12 +131,8 @@ struct Step {
     multipliers: Vec<f64>,
 }
 
-/// The step QP in the scaled variables e = Lᵀd (H = LLᵀ): `min ½|e|² + γ  s.t.
-/// (L⁻¹∇Kᵢ)ᵀe − γ ≤ −Kᵢ, |e| ≤ Δ` plus the rows of x's bounds that a step inside the box can reach
-/// (`x_min ≤ x + L⁻ᵀe ≤ x_max`). P is the identity and the sample rows n_s × n, so Clarabel
-/// factors a sparse KKT system instead of one with H's dense n × n block; the box trust region
-/// lives in H's metric (the usual scaled trust region: with H = I it is the plain box). The
-/// multipliers of the sample rows are those of the same constraints on d.
+/// The step QP (epigraph form, t = γ) through [`StepQp`]: in e = Lᵀd, with the trust region in
+/// H's metric.
 fn solve_step_scaled(
     h: &BlockBfgs,
     k: &[f64],
@@ -150,179 +142,24 @@ fn solve_step_scaled(
     upper: &[f64],
     trust: f64,
 ) -> Result<Step, String> {
-    let n = x.len();
-    let ns = k.len();
-    let chol = h
-        .dense()
-        .cholesky()
-        .ok_or("the quasi-Newton matrix is not positive definite")?;
-    let l = chol.l();
-    // Sample rows: L⁻¹∇Kᵢ, by forward substitution (column i of L⁻¹Gᵀ).
-    let mut gt = DMatrix::zeros(n, ns);
-    for (i, gi) in g.iter().enumerate() {
-        gt.column_mut(i).copy_from_slice(gi);
+    let rhs: Vec<f64> = k.iter().map(|v| -v).collect();
+    let sol = StepQp {
+        hessian: h,
+        linear: &[],
+        t_cost: 1.0,
+        t_nonnegative: false,
+        rows: g,
+        rhs: &rhs,
+        x,
+        lower,
+        upper,
+        trust,
     }
-    if !l.solve_lower_triangular_mut(&mut gt) {
-        return Err("the quasi-Newton matrix is singular".into());
-    }
-    // d = L⁻ᵀe: d_j = Σ_k (L⁻ᵀ)_jk e_k. Row j of L⁻ᵀ is column j of L⁻¹; |d_j| ≤ Δ‖row j‖₁.
-    let mut inv_t = DMatrix::identity(n, n);
-    if !l.solve_lower_triangular_mut(&mut inv_t) {
-        return Err("the quasi-Newton matrix is singular".into());
-    }
-    // inv_t now holds L⁻¹; (L⁻ᵀ)_jk = (L⁻¹)_kj.
-    let mut bound_rows: Vec<(usize, f64, f64)> = Vec::new(); // (j, sign, limit): sign·d_j ≤ limit
-    for j in 0..n {
-        let reach = trust * inv_t.column(j).iter().map(|v| v.abs()).sum::<f64>();
-        let room_up = (upper[j] - x[j]).max(0.0);
-        let room_down = (x[j] - lower[j]).max(0.0);
-        if room_up < reach {
-            bound_rows.push((j, 1.0, room_up));
-        }
-        if room_down < reach {
-            bound_rows.push((j, -1.0, room_down));
-        }
-    }
-    let nvar = n + 1;
-    let rows = ns + 2 * n + bound_rows.len();
-    // Column-major A: for variable e_k, the sample rows, the box rows, then the bound rows
-    // (sign·(L⁻ᵀ)_jk = sign·(L⁻¹)_kj).
-    let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
-    for kk in 0..n {
-        for i in 0..ns {
-            let v = gt[(kk, i)];
-            if v != 0.0 {
-                rowval.push(i);
-                nzval.push(v);
-            }
-        }
-        rowval.push(ns + kk);
-        nzval.push(1.0);
-        rowval.push(ns + n + kk);
-        nzval.push(-1.0);
-        for (r, &(j, sign, _)) in bound_rows.iter().enumerate() {
-            let v = inv_t[(kk, j)];
-            if v != 0.0 {
-                rowval.push(ns + 2 * n + r);
-                nzval.push(sign * v);
-            }
-        }
-        colptr.push(rowval.len());
-    }
-    for i in 0..ns {
-        rowval.push(i);
-        nzval.push(-1.0);
-    }
-    colptr.push(rowval.len());
-    let a = CscMatrix::new(rows, nvar, colptr, rowval, nzval);
-    let mut b = Vec::with_capacity(rows);
-    b.extend(k.iter().map(|v| -v));
-    b.extend(std::iter::repeat_n(trust, 2 * n));
-    b.extend(bound_rows.iter().map(|r| r.2));
-    let p = CscMatrix::new(
-        nvar,
-        nvar,
-        (0..=nvar).map(|j| j.min(n)).collect(),
-        (0..n).collect(),
-        vec![1.0; n],
-    );
-    let mut q = vec![0.0; nvar];
-    q[n] = 1.0;
-    let cones = [SupportedConeT::NonnegativeConeT(rows)];
-    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, step_qp_settings()?).map_err(|e| e.to_string())?;
-    solver.solve();
-    match solver.solution.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => {}
-        other => return Err(format!("the step QP stopped: {other:?}")),
-    }
-    let sol = &solver.solution;
-    let e = DVector::from_column_slice(&sol.x[..n]);
-    let d = inv_t.transpose() * e;
-    // Within the bounds exactly (the QP's tolerance may leave a hair outside).
-    let d: Vec<f64> = (0..n).map(|j| d[j].clamp(lower[j] - x[j], upper[j] - x[j])).collect();
+    .solve()?;
     Ok(Step {
-        d,
-        gamma: sol.x[n],
-        multipliers: sol.z[..ns].to_vec(),
-    })
-}
-
-/// Clarabel's settings for an SQP's step QP, whose P is the dense quasi-Newton matrix: faer's
-/// supernodal LDLᵀ, which factors the dense block with blocked kernels (QDLDL's column-by-column
-/// elimination took twice as long on the kick's 205 variables: 23 ms against 13 ms a step QP,
-/// measured inside the repair), on one thread so that results do not depend on the machine.
-pub(crate) fn step_qp_settings() -> Result<DefaultSettings<f64>, String> {
-    DefaultSettingsBuilder::default()
-        .verbose(false)
-        .max_iter(100)
-        .direct_solve_method("faer".to_owned())
-        .max_threads(1)
-        .build()
-        .map_err(|e| format!("{e:?}"))
-}
-
-/// The step QP in d itself, with H's dense block in P and the trust region a box on d: the
-/// reference [`solve_step_scaled`] is tested against.
-#[cfg(test)]
-fn solve_step(
-    h: &BlockBfgs,
-    k: &[f64],
-    g: &[Vec<f64>],
-    x: &[f64],
-    lower: &[f64],
-    upper: &[f64],
-    trust: f64,
-) -> Result<Step, String> {
-    let n = x.len();
-    let ns = k.len();
-    let nvar = n + 1;
-    // P: H's upper triangle (column-major), zero for γ.
-    let p = h.upper_triangle(1);
-    let mut q = vec![0.0; nvar];
-    q[n] = 1.0;
-    // A: sample rows [∇Kᵢ, −1] ≤ −Kᵢ; then d ≤ min(upper − x, Δ); −d ≤ min(x − lower, Δ).
-    let rows = ns + 2 * n;
-    let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
-    for j in 0..n {
-        for (i, gi) in g.iter().enumerate() {
-            if gi[j] != 0.0 {
-                rowval.push(i);
-                nzval.push(gi[j]);
-            }
-        }
-        rowval.push(ns + j);
-        nzval.push(1.0);
-        rowval.push(ns + n + j);
-        nzval.push(-1.0);
-        colptr.push(rowval.len());
-    }
-    for i in 0..ns {
-        rowval.push(i);
-        nzval.push(-1.0);
-    }
-    colptr.push(rowval.len());
-    let a = CscMatrix::new(rows, nvar, colptr, rowval, nzval);
-    let mut b = Vec::with_capacity(rows);
-    b.extend(k.iter().map(|v| -v));
-    for j in 0..n {
-        b.push((upper[j] - x[j]).max(0.0).min(trust));
-    }
-    for j in 0..n {
-        b.push((x[j] - lower[j]).max(0.0).min(trust));
-    }
-    let settings = step_qp_settings()?;
-    let cones = [SupportedConeT::NonnegativeConeT(rows)];
-    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| e.to_string())?;
-    solver.solve();
-    match solver.solution.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => {}
-        other => return Err(format!("the step QP stopped: {other:?}")),
-    }
-    let sol = &solver.solution;
-    Ok(Step {
-        d: sol.x[..n].to_vec(),
-        gamma: sol.x[n],
-        multipliers: sol.z[..ns].to_vec(),
+        d: sol.d,
+        gamma: sol.t,
+        multipliers: sol.multipliers,
     })
 }
 
@@ -456,7 +293,74 @@ impl<O: MinimaxProblem> Solver<O, SqpState> for MinimaxSqp {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::step_qp::step_qp_settings;
     use argmin::core::Executor;
+    use clarabel::algebra::CscMatrix;
+    use clarabel::solver::{DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+
+    /// The step QP in d itself, with H's dense block in P and the trust region a box on d: the
+    /// reference [`solve_step_scaled`] is tested against.
+    fn solve_step(
+        h: &BlockBfgs,
+        k: &[f64],
+        g: &[Vec<f64>],
+        x: &[f64],
+        lower: &[f64],
+        upper: &[f64],
+        trust: f64,
+    ) -> Result<Step, String> {
+        let n = x.len();
+        let ns = k.len();
+        let nvar = n + 1;
+        // P: H's upper triangle (column-major), zero for γ.
+        let p = h.upper_triangle(1);
+        let mut q = vec![0.0; nvar];
+        q[n] = 1.0;
+        // A: sample rows [∇Kᵢ, −1] ≤ −Kᵢ; then d ≤ min(upper − x, Δ); −d ≤ min(x − lower, Δ).
+        let rows = ns + 2 * n;
+        let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
+        for j in 0..n {
+            for (i, gi) in g.iter().enumerate() {
+                if gi[j] != 0.0 {
+                    rowval.push(i);
+                    nzval.push(gi[j]);
+                }
+            }
+            rowval.push(ns + j);
+            nzval.push(1.0);
+            rowval.push(ns + n + j);
+            nzval.push(-1.0);
+            colptr.push(rowval.len());
+        }
+        for i in 0..ns {
+            rowval.push(i);
+            nzval.push(-1.0);
+        }
+        colptr.push(rowval.len());
+        let a = CscMatrix::new(rows, nvar, colptr, rowval, nzval);
+        let mut b = Vec::with_capacity(rows);
+        b.extend(k.iter().map(|v| -v));
+        for j in 0..n {
+            b.push((upper[j] - x[j]).max(0.0).min(trust));
+        }
+        for j in 0..n {
+            b.push((x[j] - lower[j]).max(0.0).min(trust));
+        }
+        let settings = step_qp_settings()?;
+        let cones = [SupportedConeT::NonnegativeConeT(rows)];
+        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| e.to_string())?;
+        solver.solve();
+        match solver.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+            other => return Err(format!("the step QP stopped: {other:?}")),
+        }
+        let sol = &solver.solution;
+        Ok(Step {
+            d: sol.x[..n].to_vec(),
+            gamma: sol.x[n],
+            multipliers: sol.z[..ns].to_vec(),
+        })
+    }
 
     /// max of three smooth functions of 2 variables with a known minimax point.
     struct ThreeParabolas {

@@ -1,0 +1,262 @@
+//! The step QP of both SQPs, solved in Clarabel in the scaled variables e = Lᵀd (H = LLᵀ, the
+//! quasi-Newton matrix):
+//!
+//! `min_{d,t} ½ dᵀHd + cᵀd + w t  s.t.  gᵢᵀd − t ≤ bᵢ,  [t ≥ 0],  x_min ≤ x + d ≤ x_max,  |Lᵀd| ≤ Δ`
+//!
+//! (the minimax SQP: t = γ, w = 1, c = 0, bᵢ = −Kᵢ; the constrained SQP: t = σ ≥ 0, w the
+//! penalty, c = ∇J, bᵢ = ε − Kᵢ). In e, P is the identity and the sample rows are n_s × n, so
+//! Clarabel factors a sparse KKT system instead of one holding H's dense n × n block (on the
+//! kick's 205 variables: 13 ms a step QP with the dense block and faer's LDLᵀ, 23 ms with QDLDL,
+//! a few ms this way). The box trust region lives in H's metric (the usual scaled trust region;
+//! with H = I it is the plain box on d). Of x's bounds, only the rows a step inside the box can
+//! reach are posed. The multipliers of the sample rows are those of the same constraints on d.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use nalgebra::{DMatrix, DVector};
+
+use crate::quasi_newton::BlockBfgs;
+
+/// The data of one step QP (see the module documentation).
+pub struct StepQp<'a> {
+    /// The quasi-Newton matrix H.
+    pub hessian: &'a BlockBfgs,
+    /// c, the linear term in d (empty: zero).
+    pub linear: &'a [f64],
+    /// w, the cost of t.
+    pub t_cost: f64,
+    /// Whether t ≥ 0 is a constraint.
+    pub t_nonnegative: bool,
+    /// gᵢ, one per sample row.
+    pub rows: &'a [Vec<f64>],
+    /// bᵢ.
+    pub rhs: &'a [f64],
+    /// The current x.
+    pub x: &'a [f64],
+    /// x's lower bounds.
+    pub lower: &'a [f64],
+    /// x's upper bounds.
+    pub upper: &'a [f64],
+    /// Δ.
+    pub trust: f64,
+}
+
+/// A step QP's solution.
+#[derive(Clone, Debug)]
+pub struct StepSolution {
+    /// The step d (within x's bounds).
+    pub d: Vec<f64>,
+    /// t.
+    pub t: f64,
+    /// The multipliers of the sample rows.
+    pub multipliers: Vec<f64>,
+}
+
+/// Clarabel's settings for a step QP: faer's supernodal LDLᵀ (the KKT system has the n_s dense
+/// sample rows), on one thread so that results do not depend on the machine.
+pub fn step_qp_settings() -> Result<DefaultSettings<f64>, String> {
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(100)
+        .direct_solve_method("faer".to_owned())
+        .max_threads(1)
+        .build()
+        .map_err(|e| format!("{e:?}"))
+}
+
+impl StepQp<'_> {
+    /// Solves the QP.
+    pub fn solve(&self) -> Result<StepSolution, String> {
+        let n = self.x.len();
+        let ns = self.rows.len();
+        if self.rhs.len() != ns || self.lower.len() != n || self.upper.len() != n {
+            return Err("step QP: inconsistent sizes".into());
+        }
+        let chol = self
+            .hessian
+            .dense()
+            .cholesky()
+            .ok_or("the quasi-Newton matrix is not positive definite")?;
+        let l = chol.l();
+        // L⁻¹; (L⁻ᵀ)_jk = (L⁻¹)_kj, so d_j = Σ_k (L⁻¹)_kj e_k and |d_j| ≤ Δ ‖column j of L⁻¹‖₁.
+        let mut inv = DMatrix::identity(n, n);
+        if !l.solve_lower_triangular_mut(&mut inv) {
+            return Err("the quasi-Newton matrix is singular".into());
+        }
+        // Sample rows in e: L⁻¹gᵢ; the linear term likewise.
+        let mut rows_e = DMatrix::zeros(n, ns);
+        for (i, gi) in self.rows.iter().enumerate() {
+            if gi.len() != n {
+                return Err("step QP: a row has the wrong length".into());
+            }
+            rows_e.column_mut(i).copy_from_slice(gi);
+        }
+        if !l.solve_lower_triangular_mut(&mut rows_e) {
+            return Err("the quasi-Newton matrix is singular".into());
+        }
+        let mut linear_e = DVector::zeros(n);
+        if !self.linear.is_empty() {
+            linear_e.copy_from_slice(self.linear);
+            if !l.solve_lower_triangular_mut(&mut linear_e) {
+                return Err("the quasi-Newton matrix is singular".into());
+            }
+        }
+        // (j, sign, room): sign·d_j ≤ room.
+        let mut bound_rows: Vec<(usize, f64, f64)> = Vec::new();
+        for j in 0..n {
+            let reach = self.trust * inv.column(j).iter().map(|v| v.abs()).sum::<f64>();
+            let room_up = (self.upper[j] - self.x[j]).max(0.0);
+            let room_down = (self.x[j] - self.lower[j]).max(0.0);
+            if room_up < reach {
+                bound_rows.push((j, 1.0, room_up));
+            }
+            if room_down < reach {
+                bound_rows.push((j, -1.0, room_down));
+            }
+        }
+        let nvar = n + 1;
+        let t_row = usize::from(self.t_nonnegative);
+        let box_start = ns + t_row;
+        let bound_start = box_start + 2 * n;
+        let n_rows = bound_start + bound_rows.len();
+        // Column-major A: for e_k the sample rows, the box rows, then the bound rows.
+        let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
+        for k in 0..n {
+            for i in 0..ns {
+                let v = rows_e[(k, i)];
+                if v != 0.0 {
+                    rowval.push(i);
+                    nzval.push(v);
+                }
+            }
+            rowval.push(box_start + k);
+            nzval.push(1.0);
+            rowval.push(box_start + n + k);
+            nzval.push(-1.0);
+            for (r, &(j, sign, _)) in bound_rows.iter().enumerate() {
+                let v = inv[(k, j)];
+                if v != 0.0 {
+                    rowval.push(bound_start + r);
+                    nzval.push(sign * v);
+                }
+            }
+            colptr.push(rowval.len());
+        }
+        for i in 0..ns {
+            rowval.push(i);
+            nzval.push(-1.0);
+        }
+        if self.t_nonnegative {
+            rowval.push(ns);
+            nzval.push(-1.0);
+        }
+        colptr.push(rowval.len());
+        let a = CscMatrix::new(n_rows, nvar, colptr, rowval, nzval);
+        let mut b = Vec::with_capacity(n_rows);
+        b.extend_from_slice(self.rhs);
+        if self.t_nonnegative {
+            b.push(0.0);
+        }
+        b.extend(std::iter::repeat_n(self.trust, 2 * n));
+        b.extend(bound_rows.iter().map(|r| r.2));
+        let p = CscMatrix::new(
+            nvar,
+            nvar,
+            (0..=nvar).map(|j| j.min(n)).collect(),
+            (0..n).collect(),
+            vec![1.0; n],
+        );
+        let mut q: Vec<f64> = linear_e.iter().copied().collect();
+        q.push(self.t_cost);
+        let cones = [SupportedConeT::NonnegativeConeT(n_rows)];
+        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, step_qp_settings()?).map_err(|e| e.to_string())?;
+        solver.solve();
+        match solver.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+            other => return Err(format!("the step QP stopped: {other:?}")),
+        }
+        let sol = &solver.solution;
+        let d = inv.transpose() * DVector::from_column_slice(&sol.x[..n]);
+        // Within the bounds exactly (the QP's tolerance may leave a hair outside).
+        let d = (0..n)
+            .map(|j| d[j].clamp(self.lower[j] - self.x[j], self.upper[j] - self.x[j]))
+            .collect();
+        Ok(StepSolution {
+            d,
+            t: sol.x[n],
+            multipliers: sol.z[..ns].to_vec(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// H = 2I, built by two damped BFGS updates from I with y = 2s.
+    fn twice_identity() -> BlockBfgs {
+        let mut h = BlockBfgs::new(2, None);
+        h.update(&[1.0, 0.0], &[2.0, 0.0]);
+        h.update(&[0.0, 1.0], &[0.0, 2.0]);
+        h
+    }
+
+    fn qp<'a>(h: &'a BlockBfgs, rows: &'a [Vec<f64>], rhs: &'a [f64], trust: f64) -> StepQp<'a> {
+        StepQp {
+            hessian: h,
+            linear: &[1.0, -2.0],
+            t_cost: 10.0,
+            t_nonnegative: true,
+            rows,
+            rhs,
+            x: &[0.0, 0.0],
+            lower: &[-5.0, -5.0],
+            upper: &[5.0, 5.0],
+            trust,
+        }
+    }
+
+    #[test]
+    fn an_unconstrained_step_is_the_quasi_newton_step() {
+        let h = twice_identity();
+        // An inactive row: 0ᵀd − t ≤ 1.
+        let rows = vec![vec![0.0, 0.0]];
+        let s = qp(&h, &rows, &[1.0], 10.0).solve().unwrap();
+        // d = −H⁻¹c = (−0.5, 1), t = 0.
+        assert!((s.d[0] + 0.5).abs() < 1e-7 && (s.d[1] - 1.0).abs() < 1e-7, "{:?}", s.d);
+        assert!(s.t.abs() < 1e-7 && s.multipliers[0].abs() < 1e-7);
+    }
+
+    #[test]
+    fn the_trust_region_is_a_box_in_h_metric() {
+        let h = twice_identity();
+        let rows = vec![vec![0.0, 0.0]];
+        // |Lᵀd| = √2 |d| ≤ 0.5: |d| ≤ 0.5/√2 in each variable, both at the box.
+        let s = qp(&h, &rows, &[1.0], 0.5).solve().unwrap();
+        let edge = 0.5 / 2f64.sqrt();
+        assert!(
+            (s.d[0] + edge).abs() < 1e-7 && (s.d[1] - edge).abs() < 1e-7,
+            "{:?}",
+            s.d
+        );
+    }
+
+    #[test]
+    fn a_violated_row_is_paid_for_through_t() {
+        let h = twice_identity();
+        // d₂ − t ≤ 0.2: without it d₂ = 1; the penalty 10 exceeds the objective's slope at
+        // d₂ = 0.2 (2·0.2 − 2 = −1.6), so d₂ = 0.2 and t = 0, with multiplier 1.6.
+        let rows = vec![vec![0.0, 1.0]];
+        let s = qp(&h, &rows, &[0.2], 10.0).solve().unwrap();
+        assert!((s.d[1] - 0.2).abs() < 1e-6 && (s.d[0] + 0.5).abs() < 1e-6, "{:?}", s.d);
+        assert!(s.t.abs() < 1e-6 && (s.multipliers[0] - 1.6).abs() < 1e-5, "{s:?}");
+        // A bound closer than the step: x₁ ≥ −0.1 caps d₁.
+        let mut near = qp(&h, &rows, &[0.2], 10.0);
+        let lower = [-0.1, -5.0];
+        near.lower = &lower;
+        let s = near.solve().unwrap();
+        assert!((s.d[0] + 0.1).abs() < 1e-7, "{:?}", s.d);
+    }
+}
