@@ -46,6 +46,13 @@ enum Command {
     /// optimized project and a JSON report; exits with status 2, still writing both, when the
     /// result is infeasible.
     Optimize(commands::OptimizeArgs),
+    /// The repeated motion with a tiring body (paper §9.1, fatigue model §6): performs the
+    /// project's motion --repeat times, advancing every muscle's fatigue from its solved
+    /// activations and retargetting each next repetition from the original motion with the
+    /// fatigued body; writes a per-repetition report, the fatigue time series and the last
+    /// repetition's project; exits with status 2, still writing them, when a repetition ends
+    /// infeasible.
+    Fatigue(commands::FatigueArgs),
     /// Import a motion as a new project: OpenSim .mot/.sto coordinates, or a skeleton motion
     /// (BVH, glTF, GLB, VRM) mapped onto the model and fitted frame by frame; keyframes at
     /// evenly spaced times, t_f the motion's duration.
@@ -72,6 +79,10 @@ fn main() -> ExitCode {
             Err(message) => Err(message),
         },
         Some(Command::Optimize(a)) => match commands::run_optimize(a) {
+            Ok(code) => return code,
+            Err(message) => Err(message),
+        },
+        Some(Command::Fatigue(a)) => match commands::run_fatigue(a) {
             Ok(code) => return code,
             Err(message) => Err(message),
         },

@@ -4,6 +4,7 @@
 pub mod bspline;
 pub mod constrained_sqp;
 pub mod contact;
+pub mod fatigue_retarget;
 pub mod feasibility;
 pub mod force_sharing;
 pub mod kick;

@@ -37,6 +37,9 @@ pub struct BodySetup {
     pub hill: HillModel,
     /// Strength edits (scaled or removed muscles).
     pub edits: MuscleEdits,
+    /// Fatigue factor f^N per muscle (eq 21, multiplies f^ce; 1 = fresh), copied into the force
+    /// limits of every sample.
+    pub fatigue: Vec<f64>,
     /// Model coordinates of the floating base (the root joint).
     pub root_dofs: Vec<usize>,
     /// Model coordinates crossed by muscles (the QP's rows), in model order.
@@ -103,6 +106,7 @@ impl BodySetup {
         };
         let weight = tree.total_mass() * model.gravity.length();
         Ok(Self {
+            fatigue: vec![1.0; model.muscles.len()],
             model,
             tree,
             plan,
@@ -382,6 +386,7 @@ fn finish_dynamics(setup: &BodySetup, ws: &mut SampleWorkspace, stance: Stance) 
 /// from the workspace's previous fibre lengths and `dt` (None: static).
 pub fn prepare_muscles(setup: &BodySetup, ws: &mut SampleWorkspace, q: &[f64], dt: Option<f64>) -> Result<(), String> {
     ws.geometry.update(&setup.model, &setup.plan, q);
+    ws.limits.fatigue.copy_from_slice(&setup.fatigue);
     ws.limits
         .compute(&setup.hill, &ws.geometry.lengths, dt, &setup.edits)
         .map_err(|e| e.to_string())?;

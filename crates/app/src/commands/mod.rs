@@ -3,6 +3,7 @@
 mod analyze_fiber;
 mod analyze_muscles;
 mod export;
+mod fatigue;
 mod import;
 mod inverse_dynamics;
 mod model_convert;
@@ -18,6 +19,7 @@ use std::path::PathBuf;
 use clap::{Subcommand, ValueEnum};
 
 pub use export::{ExportArgs, run as run_export};
+pub use fatigue::{FatigueArgs, run as run_fatigue};
 pub use import::{ImportArgs, run as run_import};
 pub use inverse_dynamics::{IdArgs, run as run_id};
 pub use optimize::{OptimizeArgs, run as run_optimize};

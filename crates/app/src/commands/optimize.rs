@@ -127,6 +127,47 @@ fn parse_objective(
     Ok(parsed)
 }
 
+/// The objective `--objective` (and `--weights`) name, tied to the project: closeness is
+/// against the project's reference trajectory, else its keyframe-fitted motion (module doc).
+pub(super) fn build_objective(
+    spec: &str,
+    weights: Option<&str>,
+    project: &Project,
+    model: &Model,
+) -> Result<Objective, String> {
+    Ok(match parse_objective(spec, weights, project, model)? {
+        ObjectiveSpec::Effort => Objective::Effort,
+        ObjectiveSpec::Height(point) => Objective::Height { point },
+        ObjectiveSpec::Closeness(weights) => {
+            let reference = match &project.reference {
+                Some(r) => {
+                    let last = r.times[r.times.len() - 1];
+                    let u: Vec<f64> = r.times.iter().map(|t| t / last).collect();
+                    let columns = project
+                        .dofs
+                        .iter()
+                        .map(|d| {
+                            r.values
+                                .get(d)
+                                .cloned()
+                                .ok_or_else(|| format!("closeness: the reference has no values for DOF '{d}'"))
+                        })
+                        .collect::<Result<Vec<_>, String>>()?;
+                    fit_samples(&u, &columns, project.spline.control_points, project.spline.t_f)
+                        .map_err(|e| format!("closeness: the reference trajectory: {e}"))?
+                }
+                None => SplineMotion::from_keyframes(
+                    &project.keyframe_poses()?,
+                    project.spline.control_points,
+                    project.spline.t_f,
+                )
+                .map_err(|e| format!("closeness: the keyframe-fitted motion: {e}"))?,
+            };
+            Objective::Closeness { reference, weights }
+        }
+    })
+}
+
 /// `dof=w,…` into a weight per project DOF (1 where not given).
 fn parse_weights(text: &str, project: &Project) -> Result<Vec<f64>, String> {
     let mut weights = vec![1.0; project.dofs.len()];
@@ -217,39 +258,8 @@ pub fn run(args: OptimizeArgs) -> Result<ExitCode, String> {
     if max_iterations == 0 {
         return Err("--max-iterations: must be at least 1".into());
     }
-    let spec = parse_objective(&args.objective, args.weights.as_deref(), &project, &model)?;
+    let objective = build_objective(&args.objective, args.weights.as_deref(), &project, &model)?;
     let objective_name = args.objective.trim().to_string();
-    let objective = match spec {
-        ObjectiveSpec::Effort => Objective::Effort,
-        ObjectiveSpec::Height(point) => Objective::Height { point },
-        ObjectiveSpec::Closeness(weights) => {
-            let reference = match &project.reference {
-                Some(r) => {
-                    let last = r.times[r.times.len() - 1];
-                    let u: Vec<f64> = r.times.iter().map(|t| t / last).collect();
-                    let columns = project
-                        .dofs
-                        .iter()
-                        .map(|d| {
-                            r.values
-                                .get(d)
-                                .cloned()
-                                .ok_or_else(|| format!("closeness: the reference has no values for DOF '{d}'"))
-                        })
-                        .collect::<Result<Vec<_>, String>>()?;
-                    fit_samples(&u, &columns, project.spline.control_points, project.spline.t_f)
-                        .map_err(|e| format!("closeness: the reference trajectory: {e}"))?
-                }
-                None => SplineMotion::from_keyframes(
-                    &project.keyframe_poses()?,
-                    project.spline.control_points,
-                    project.spline.t_f,
-                )
-                .map_err(|e| format!("closeness: the keyframe-fitted motion: {e}"))?,
-            };
-            Objective::Closeness { reference, weights }
-        }
-    };
     let (problem, input_motion) = project.to_problem(model)?;
     let settings = project.repair_settings();
     let epsilon = settings.epsilon;
