@@ -41,10 +41,12 @@ use sinew_muscle::edits::MuscleEdits;
 use crate::bspline::CubicBasis;
 use crate::contact::ContactSchedule;
 use crate::feasibility::FeasibilityProblem;
+use crate::gait::{gait_dofs, gait_keyframes, gait_motion, gait_planted, gait_schedule};
 use crate::kick::{kick_dofs, kick_keyframes, kick_motion, kick_schedule};
 use crate::motion::{Keyframe, SplineMotion};
 use crate::repair::{DEFAULT_EPSILON, RepairResult, RepairSettings};
 use crate::sample::{BodySetup, PlantedFeet};
+use crate::standup::{standup_dofs, standup_keyframes, standup_motion, standup_schedule};
 
 /// The `format` tag every project file carries.
 pub const PROJECT_FORMAT: &str = "sinew-project";
@@ -62,6 +64,11 @@ pub const DEFAULT_T_F_RANGE: [f64; 2] = [0.3, 3.0];
 /// cost of an SQP iteration grows with n_s); 20 samples over 1 s are 50 ms apart, finer than the
 /// kick's fastest joint motion, and the repaired kick stays feasible between them.
 pub const KICK_SAMPLES: usize = 20;
+/// n_s of the shipped stand-up: 20 samples 75 ms apart over its 1.5 s, for a repair of seconds
+/// (as [`KICK_SAMPLES`]).
+pub const STANDUP_SAMPLES: usize = 20;
+/// n_s of the shipped gait: 20 samples 33 ms apart over its 0.63 s half cycle.
+pub const GAIT_SAMPLES: usize = 20;
 /// Relative slack on `solver.t_f_range` when checking `spline.t_f`.
 const T_F_TOLERANCE: f64 = 1e-9;
 /// The largest n_s a project may ask for.
@@ -525,6 +532,49 @@ impl Project {
                                6 control points per DOF, t_f = 1 s."
             .into();
         project.solver.n_samples = KICK_SAMPLES;
+        Ok(project)
+    }
+
+    /// The paper's standing-up motion (§9.2, Fig. 10) on the default model: see
+    /// [`crate::standup`].
+    pub fn standup() -> Result<Self, String> {
+        let model = default_model();
+        let mut project = Self::new(
+            DEFAULT_MODEL_REF,
+            &model,
+            &standup_dofs(&model),
+            &standup_keyframes(&model)?,
+            standup_schedule(),
+            &standup_motion(&model)?,
+        )?;
+        project.description = "The standing-up motion of Komura et al. (2000), §9.2, Fig. 10: two keyframes, from a \
+                               crouch (knees flexed 80°, ankles dorsiflexed 25°, trunk leaning forward over the feet) \
+                               to standing, both feet planted throughout. 6 control points per DOF, t_f = 1.5 s."
+            .into();
+        project.solver.n_samples = STANDUP_SAMPLES;
+        Ok(project)
+    }
+
+    /// The paper's gait (§9.3, Fig. 11) on the default model: a half cycle from OpenSim's
+    /// subject01 walking trial, see [`crate::gait`].
+    pub fn gait() -> Result<Self, String> {
+        let model = default_model();
+        let mut project = Self::new(
+            DEFAULT_MODEL_REF,
+            &model,
+            &gait_dofs(&model),
+            &gait_keyframes(&model)?,
+            gait_schedule(),
+            &gait_motion(&model)?,
+        )?;
+        project.description = "The gait of Komura et al. (2000), §9.3, Fig. 11: four keyframes of a half cycle \
+                               (OpenSim subject01_walk1_ik.mot at 0.700, 0.917, 1.117 and 1.333 s; CC BY 3.0, the \
+                               OpenSim project): double support, the right foot alone, double support, the right \
+                               foot planted at one place throughout. 8 control points per DOF, t_f = the recorded \
+                               0.633 s."
+            .into();
+        project.set_planted(&gait_planted(&model)?);
+        project.solver.n_samples = GAIT_SAMPLES;
         Ok(project)
     }
 

@@ -5,13 +5,24 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use sinew_core::default_model::{DEFAULT_MODEL_JSON, default_model};
+use sinew_optim::contact::Stance;
 use sinew_optim::feasibility::{Evaluation, FeasibilityProblem};
+use sinew_optim::gait::{gait_dofs, gait_keyframes, gait_motion, gait_schedule};
 use sinew_optim::kick::{kick_dofs, kick_keyframes, kick_motion, kick_schedule};
-use sinew_optim::project::{KICK_SAMPLES, MuscleEditSpec, Project, ProjectError, RunReport};
+use sinew_optim::project::{
+    GAIT_SAMPLES, KICK_SAMPLES, MuscleEditSpec, Project, ProjectError, RunReport, STANDUP_SAMPLES,
+};
 use sinew_optim::sample::SampleWorkspace;
+use sinew_optim::standup::{standup_dofs, standup_keyframes, standup_motion, standup_schedule};
 
 const KICK_ASSET: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/motions/kick.sinew.json");
 const KICK_JSON: &str = include_str!("../../../assets/motions/kick.sinew.json");
+const STANDUP_ASSET: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/motions/standup.sinew.json");
+const STANDUP_JSON: &str = include_str!("../../../assets/motions/standup.sinew.json");
+const GAIT_ASSET: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/motions/gait.sinew.json");
+const GAIT_JSON: &str = include_str!("../../../assets/motions/gait.sinew.json");
+/// How the shipped projects are regenerated.
+const REGENERATE: &str = "cargo run -p sinew-optim --example write_example_projects -- assets/motions";
 
 /// A fresh empty directory (removed on drop).
 struct TempDir(PathBuf);
@@ -76,8 +87,7 @@ fn shipped_kick_is_up_to_date() {
     let fresh = Project::kick().unwrap();
     assert!(
         fresh.to_json_string().unwrap() == KICK_JSON,
-        "assets/motions/kick.sinew.json is stale: run \
-         `cargo run -p sinew-optim --example write_kick_project -- assets/motions/kick.sinew.json`"
+        "assets/motions/kick.sinew.json is stale: run `{REGENERATE}`"
     );
     let (loaded, model) = Project::load_with_model(Path::new(KICK_ASSET)).unwrap();
     assert_eq!(loaded, fresh);
@@ -92,6 +102,111 @@ fn shipped_kick_is_up_to_date() {
     assert_eq!(loaded.spline.t_f, 1.0);
     assert_eq!(loaded.keyframes.len(), 2);
     assert!(loaded.planted.is_none() && loaded.results.is_none() && loaded.muscle_edits.is_empty());
+}
+
+/// The left and the right sole's vertices in the posture `pose` (values of `dofs`, others
+/// default).
+fn soles_at(model: &sinew_core::Model, dofs: &[usize], pose: &[f64]) -> (Vec<glam::DVec3>, Vec<glam::DVec3>) {
+    let mut q = model.default_coordinates();
+    for (&c, &v) in dofs.iter().zip(pose) {
+        q[c] = v;
+    }
+    let mut kin = sinew_core::kinematics::KinematicsData::new(model);
+    sinew_core::kinematics::update_kinematics(model, &mut kin, &q);
+    let sole = |suffix: &str| {
+        let s = model
+            .soles
+            .iter()
+            .find(|s| model.bodies[s.body].name.ends_with(suffix))
+            .unwrap();
+        s.polygon.iter().map(|v| kin.point(s.body, *v)).collect::<Vec<_>>()
+    };
+    (sole("_l"), sole("_r"))
+}
+
+#[test]
+fn shipped_standup_is_up_to_date() {
+    let fresh = Project::standup().unwrap();
+    assert!(
+        fresh.to_json_string().unwrap() == STANDUP_JSON,
+        "assets/motions/standup.sinew.json is stale: run `{REGENERATE}`"
+    );
+    let (loaded, model) = Project::load_with_model(Path::new(STANDUP_ASSET)).unwrap();
+    assert_eq!(loaded, fresh);
+    let (problem, motion) = loaded.to_problem(model.clone()).unwrap();
+    assert_eq!(motion, standup_motion(&model).unwrap());
+    assert_eq!(loaded.keyframe_poses().unwrap(), standup_keyframes(&model).unwrap());
+    assert_eq!(problem.dofs, standup_dofs(&model));
+    assert_eq!(problem.schedule, standup_schedule());
+    assert_eq!(problem.n_samples, STANDUP_SAMPLES);
+    assert_eq!(loaded.keyframes.len(), 2);
+    // Both feet on the floor where they stand, within the fit's 2 mm, in both keyframes; the
+    // crouch's hips and knees well flexed and its trunk leaning forward.
+    let kf = loaded.keyframe_poses().unwrap();
+    let (crouch_l, crouch_r) = soles_at(&model, &problem.dofs, &kf[0].pose);
+    let (stand_l, stand_r) = soles_at(&model, &problem.dofs, &kf[1].pose);
+    for (a, b) in crouch_l.iter().chain(&crouch_r).zip(stand_l.iter().chain(&stand_r)) {
+        assert!(b.y.abs() < 1e-6, "standing sole vertex at height {}", b.y);
+        assert!(
+            (*a - *b).length() < 5e-3,
+            "the crouch moves a sole vertex by {}",
+            (*a - *b).length()
+        );
+    }
+    let value = |k: usize, name: &str| {
+        let c = model.coordinate_index(name).unwrap();
+        kf[k].pose[problem.dofs.iter().position(|&d| d == c).unwrap()]
+    };
+    assert!(value(0, "hip_flexion_r") > 1.2 && value(0, "knee_angle_r") < -1.2);
+    assert!(value(0, "pelvis_tilt") < -0.5, "the trunk leans forward");
+    assert_eq!(value(1, "knee_angle_r"), 0.0);
+}
+
+#[test]
+fn shipped_gait_is_up_to_date() {
+    let fresh = Project::gait().unwrap();
+    assert!(
+        fresh.to_json_string().unwrap() == GAIT_JSON,
+        "assets/motions/gait.sinew.json is stale: run `{REGENERATE}`"
+    );
+    let (loaded, model) = Project::load_with_model(Path::new(GAIT_ASSET)).unwrap();
+    assert_eq!(loaded, fresh);
+    let (problem, motion) = loaded.to_problem(model.clone()).unwrap();
+    assert_eq!(motion, gait_motion(&model).unwrap());
+    assert_eq!(loaded.keyframe_poses().unwrap(), gait_keyframes(&model).unwrap());
+    assert_eq!(problem.dofs, gait_dofs(&model));
+    assert_eq!(problem.schedule, gait_schedule());
+    assert_eq!(problem.n_samples, GAIT_SAMPLES);
+    assert_eq!(loaded.keyframes.len(), 4);
+    // Double support, the right foot alone, double support.
+    let stances: Vec<Stance> = problem.schedule.phases.iter().map(|p| p.stance).collect();
+    assert_eq!(stances, [Stance::Both, Stance::Right, Stance::Both]);
+    // The stored planted feet: the right sole at one place in every phase, where the first
+    // keyframe has it; the left where the first keyframe has it before toe-off.
+    let planted = &problem.planted;
+    assert_eq!(planted.len(), 3);
+    assert!(planted.iter().all(|p| p.right == planted[0].right));
+    let kf = loaded.keyframe_poses().unwrap();
+    let (left_first, right_first) = soles_at(&model, &problem.dofs, &kf[0].pose);
+    assert_eq!(left_first.len(), planted[0].left.len());
+    for (p, s) in planted[0]
+        .left
+        .iter()
+        .zip(&left_first)
+        .chain(planted[0].right.iter().zip(&right_first))
+    {
+        assert!((*p - *s).length() < 1e-5, "planted {p} vs keyframe {s}");
+    }
+    // In every keyframe the right sole is on its planted place.
+    for k in &kf {
+        let (_, right_sole) = soles_at(&model, &problem.dofs, &k.pose);
+        for (p, s) in planted[0].right.iter().zip(&right_sole) {
+            assert!((*p - *s).length() < 1e-5, "u = {}: right sole vertex {s} off {p}", k.u);
+        }
+    }
+    // The left foot has stepped forward by the end.
+    let step = planted[2].left[0].x - planted[0].left[0].x;
+    assert!(step > 0.5, "step {step} m");
 }
 
 #[test]
