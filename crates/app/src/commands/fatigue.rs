@@ -47,6 +47,7 @@ use sinew_optim::sample::SampleWorkspace;
 
 use super::muscle_edit_args::MuscleEditArgs;
 use super::optimize::build_objective;
+use super::project_overrides::{SolverOverrides, load_project};
 
 /// Exit status of a run in which a repetition ends infeasible.
 pub const EXIT_INFEASIBLE: u8 = 2;
@@ -203,22 +204,12 @@ pub fn run(args: FatigueArgs) -> Result<ExitCode, String> {
         ));
     }
     let repetitions = usize::try_from(args.repeat).map_err(|_| format!("--repeat: {} is too many", args.repeat))?;
-    let (mut project, model) = Project::load_with_model(&args.project).map_err(|e| e.to_string())?;
-    args.edits.apply(&mut project, &model)?;
-    if let Some(n) = args.samples {
-        project.solver.n_samples = n;
-    }
-    if let Some(e) = args.epsilon {
-        project.solver.epsilon = e;
-    }
-    if let Err((field, message)) = project.check() {
-        let option = match field.as_str() {
-            "solver.n_samples" => "--samples",
-            "solver.epsilon" => "--epsilon",
-            _ => field.as_str(),
-        };
-        return Err(format!("{option}: {message}"));
-    }
+    let overrides = SolverOverrides {
+        samples: args.samples,
+        epsilon: args.epsilon,
+        max_iterations: None,
+    };
+    let (project, model) = load_project(&args.project, &args.edits, overrides)?;
     let max_iterations = args.max_iterations.unwrap_or(project.solver.max_iterations);
     if max_iterations == 0 {
         return Err("--max-iterations: must be at least 1".into());

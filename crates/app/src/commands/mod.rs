@@ -10,6 +10,7 @@ mod model_convert;
 mod model_info;
 mod muscle_edit_args;
 mod optimize;
+mod project_overrides;
 mod repair;
 mod report;
 mod static_optimization;

@@ -46,6 +46,7 @@ use sinew_optim::sample::SampleWorkspace;
 use sinew_optim::spacetime::{OptimizeProgress, optimize_with_progress};
 
 use super::muscle_edit_args::MuscleEditArgs;
+use super::project_overrides::{SolverOverrides, load_project};
 use sinew_optim::spline_fit::fit_samples;
 
 /// Exit status of an optimization that ends infeasible.
@@ -237,23 +238,12 @@ fn evaluate_k(problem: &FeasibilityProblem, motion: &SplineMotion) -> Result<Eva
 /// written).
 pub fn run(args: OptimizeArgs) -> Result<ExitCode, String> {
     let start = Instant::now();
-    let (mut project, model) = Project::load_with_model(&args.project).map_err(|e| e.to_string())?;
-    args.edits.apply(&mut project, &model)?;
-    if let Some(n) = args.samples {
-        project.solver.n_samples = n;
-    }
-    if let Some(e) = args.epsilon {
-        project.solver.epsilon = e;
-    }
-    // Bad overrides are reported as the option, not as a project field.
-    if let Err((field, message)) = project.check() {
-        let option = match field.as_str() {
-            "solver.n_samples" => "--samples",
-            "solver.epsilon" => "--epsilon",
-            _ => field.as_str(),
-        };
-        return Err(format!("{option}: {message}"));
-    }
+    let overrides = SolverOverrides {
+        samples: args.samples,
+        epsilon: args.epsilon,
+        max_iterations: None,
+    };
+    let (project, model) = load_project(&args.project, &args.edits, overrides)?;
     let max_iterations = args.max_iterations.unwrap_or(project.solver.max_iterations);
     if max_iterations == 0 {
         return Err("--max-iterations: must be at least 1".into());

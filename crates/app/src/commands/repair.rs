@@ -13,10 +13,11 @@ use std::time::Instant;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use sinew_core::atomic_write::write_atomic;
-use sinew_optim::project::{Project, RunReport, base_dir};
+use sinew_optim::project::{RunReport, base_dir};
 use sinew_optim::repair::{RepairProgress, repair};
 
 use super::muscle_edit_args::MuscleEditArgs;
+use super::project_overrides::{SolverOverrides, load_project};
 
 /// Exit status of a repair that ends infeasible.
 pub const EXIT_INFEASIBLE: u8 = 2;
@@ -48,27 +49,12 @@ pub struct RepairArgs {
 
 /// Runs the repair: `Ok(0)` when feasible, `Ok(2)` when infeasible (both files written).
 pub fn run(args: RepairArgs) -> Result<ExitCode, String> {
-    let (mut project, model) = Project::load_with_model(&args.project).map_err(|e| e.to_string())?;
-    args.edits.apply(&mut project, &model)?;
-    if let Some(n) = args.samples {
-        project.solver.n_samples = n;
-    }
-    if let Some(e) = args.epsilon {
-        project.solver.epsilon = e;
-    }
-    if let Some(n) = args.max_iterations {
-        project.solver.max_iterations = n;
-    }
-    // Bad overrides are reported as the option, not as a project field.
-    if let Err((field, message)) = project.check() {
-        let option = match field.as_str() {
-            "solver.n_samples" => "--samples",
-            "solver.epsilon" => "--epsilon",
-            "solver.max_iterations" => "--max-iterations",
-            _ => field.as_str(),
-        };
-        return Err(format!("{option}: {message}"));
-    }
+    let overrides = SolverOverrides {
+        samples: args.samples,
+        epsilon: args.epsilon,
+        max_iterations: args.max_iterations,
+    };
+    let (project, model) = load_project(&args.project, &args.edits, overrides)?;
     let (problem, motion) = project.to_problem(model)?;
     let settings = project.repair_settings();
     eprintln!(
