@@ -42,6 +42,16 @@ pub struct DynamicsData {
     pub(crate) composite: Vec<SpatialInertia>,
     /// Joint evaluation scratch.
     pub(crate) joint: JointState,
+    /// The last full kinematics pass's per-body joint velocity `S q̇` and bias `Ṡ q̇` (ground),
+    /// with the q and v it was made at: what [`crate::rnea::rnea_incremental`] reuses.
+    pub(crate) relative_velocity: Vec<Motion>,
+    pub(crate) relative_bias: Vec<Motion>,
+    pub(crate) pass_q: Vec<f64>,
+    pub(crate) pass_v: Vec<f64>,
+    /// Whether the poses and the two vectors above belong to `pass_q`, `pass_v`.
+    pub(crate) pass_valid: bool,
+    /// Incremental pass scratch: whether each body was placed again.
+    pub(crate) replaced: Vec<bool>,
     /// ABA scratch: articulated inertias and bias forces.
     pub(crate) articulated: Vec<Matrix6<f64>>,
     pub(crate) articulated_bias: Vec<Vector6<f64>>,
@@ -73,6 +83,12 @@ impl DynamicsData {
             qdd: vec![0.0; nv],
             composite: vec![SpatialInertia::ZERO; nb],
             joint: JointState::default(),
+            relative_velocity: vec![Motion::ZERO; nb],
+            relative_bias: vec![Motion::ZERO; nb],
+            pass_q: vec![0.0; model.nq],
+            pass_v: vec![0.0; nv],
+            pass_valid: false,
+            replaced: vec![false; nb],
             articulated: vec![Matrix6::zeros(); nb],
             articulated_bias: vec![Vector6::zeros(); nb],
             aba_u_cols: vec![Vector6::zeros(); nv],

@@ -19,4 +19,4 @@ pub mod state;
 pub use data::DynamicsData;
 pub use error::{DynamicsError, DynamicsResult};
 pub use multibody::{JointKind, MultibodyModel};
-pub use rnea::{ExternalForce, rnea, rnea_with_external};
+pub use rnea::{ExternalForce, rnea, rnea_incremental, rnea_with_external};

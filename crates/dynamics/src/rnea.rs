@@ -4,7 +4,7 @@
 use glam::DVec3;
 
 use crate::data::DynamicsData;
-use crate::forward_kinematics::kinematics_pass;
+use crate::forward_kinematics::{kinematics_pass, kinematics_pass_incremental};
 use crate::multibody::MultibodyModel;
 use crate::spatial::{Force, Motion};
 
@@ -43,6 +43,24 @@ pub fn rnea<'d>(
 ) -> &'d [f64] {
     let base = Motion::new(DVec3::ZERO, -model.gravity);
     kinematics_pass(model, data, q, v, Some(a), base);
+    backward_pass(model, data, external);
+    &data.tau
+}
+
+/// [`rnea`], reusing what the workspace's last pass computed where `q` and `v` leave it
+/// unchanged (poses of the bodies above the changed coordinates, joint velocities of unchanged
+/// speeds): the same result bit for bit, several times cheaper when one coordinate, speed or
+/// acceleration changed — what finite differences along one DOF need.
+pub fn rnea_incremental<'d>(
+    model: &MultibodyModel,
+    data: &'d mut DynamicsData,
+    q: &[f64],
+    v: &[f64],
+    a: &[f64],
+    external: &[ExternalForce],
+) -> &'d [f64] {
+    let base = Motion::new(DVec3::ZERO, -model.gravity);
+    kinematics_pass_incremental(model, data, q, v, Some(a), base);
     backward_pass(model, data, external);
     &data.tau
 }
