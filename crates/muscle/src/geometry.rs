@@ -42,6 +42,8 @@ struct MusclePlan {
 pub struct GeometryPlan {
     muscles: Vec<MusclePlan>,
     n_moment_arms: usize,
+    /// For each model coordinate, the muscles that cross it (ascending).
+    crossing: Vec<Vec<usize>>,
 }
 
 impl GeometryPlan {
@@ -110,15 +112,29 @@ impl GeometryPlan {
             });
             offset += n;
         }
+        let mut crossing = vec![Vec::new(); model.coordinates.len()];
+        for (mi, mp) in muscles.iter().enumerate() {
+            for c in &mp.crossings {
+                crossing[c.coordinate].push(mi);
+            }
+        }
         Ok(Self {
             muscles,
             n_moment_arms: offset,
+            crossing,
         })
     }
 
     /// The coordinates muscle `m` crosses, in model order.
     pub fn crossed_coordinates(&self, m: usize) -> impl Iterator<Item = usize> + '_ {
         self.muscles[m].crossings.iter().map(|c| c.coordinate)
+    }
+
+    /// The muscles that cross coordinate `c` (ascending; empty for a dependent coordinate or one
+    /// out of range): the only muscles whose lengths and moment arms change when `c` alone
+    /// changes — the others' paths move rigidly.
+    pub fn muscles_crossing(&self, c: usize) -> &[usize] {
+        self.crossing.get(c).map_or(&[], |m| m.as_slice())
     }
 
     /// Number of (muscle, crossed coordinate) pairs.
@@ -163,77 +179,95 @@ impl MuscleGeometry {
     /// coordinate). Allocates nothing.
     pub fn update(&mut self, model: &Model, plan: &GeometryPlan, q: &[f64]) {
         update_kinematics(model, &mut self.kinematics, q);
+        for mi in 0..model.muscles.len() {
+            self.update_muscle(model, plan, mi);
+        }
+    }
+
+    /// [`Self::update`] for the listed muscles only: the others' lengths and moment arms keep
+    /// their values (right when `q` differs from their pose only in coordinates they do not
+    /// cross, see [`GeometryPlan::muscles_crossing`]). Indices out of range are skipped.
+    pub fn update_muscles(&mut self, model: &Model, plan: &GeometryPlan, q: &[f64], muscles: &[usize]) {
+        update_kinematics(model, &mut self.kinematics, q);
+        for &mi in muscles {
+            if mi < model.muscles.len() {
+                self.update_muscle(model, plan, mi);
+            }
+        }
+    }
+
+    /// Length and moment arms of muscle `mi` from the kinematics in `self.kinematics`.
+    fn update_muscle(&mut self, model: &Model, plan: &GeometryPlan, mi: usize) {
         let kin = &self.kinematics;
-        for (mi, muscle) in model.muscles.iter().enumerate() {
-            let n = muscle.path.len();
-            // Positions and active set.
-            for (j, p) in muscle.path.iter().enumerate() {
-                let (local, active) = point_in_body(p, &kin.q, &mut self.moving_slope[j]);
-                self.points[j] = kin.point(p.body, local);
-                self.active[j] = active;
-                self.tension[j] = DVec3::ZERO;
+        let muscle = &model.muscles[mi];
+        let n = muscle.path.len();
+        // Positions and active set.
+        for (j, p) in muscle.path.iter().enumerate() {
+            let (local, active) = point_in_body(p, &kin.q, &mut self.moving_slope[j]);
+            self.points[j] = kin.point(p.body, local);
+            self.active[j] = active;
+            self.tension[j] = DVec3::ZERO;
+        }
+        // Length and gⱼ = uⱼ₋₁ − uⱼ over the active points.
+        let mut length = 0.0;
+        let mut prev: Option<usize> = None;
+        for j in 0..n {
+            if !self.active[j] {
+                continue;
             }
-            // Length and gⱼ = uⱼ₋₁ − uⱼ over the active points.
-            let mut length = 0.0;
-            let mut prev: Option<usize> = None;
-            for j in 0..n {
-                if !self.active[j] {
-                    continue;
+            if let Some(i) = prev {
+                let seg = self.points[j] - self.points[i];
+                let l = seg.length();
+                length += l;
+                if l > 0.0 {
+                    let u = seg / l;
+                    self.tension[j] += u;
+                    self.tension[i] -= u;
                 }
-                if let Some(i) = prev {
-                    let seg = self.points[j] - self.points[i];
-                    let l = seg.length();
-                    length += l;
-                    if l > 0.0 {
-                        let u = seg / l;
-                        self.tension[j] += u;
-                        self.tension[i] -= u;
+            }
+            prev = Some(j);
+        }
+        self.lengths[mi] = length;
+        // Moment arms.
+        let mp = &plan.muscles[mi];
+        for (ci, crossing) in mp.crossings.iter().enumerate() {
+            let mut dl_dq = 0.0;
+            for &(source, mask, coupler) in &crossing.sources {
+                let (w, v0) = kin.coordinate_twist[source];
+                let mut d = 0.0;
+                let mut bits = mask;
+                while bits != 0 {
+                    let j = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    if self.active[j] {
+                        let g = self.tension[j];
+                        d += v0.dot(g) + w.dot(self.points[j].cross(g));
                     }
                 }
-                prev = Some(j);
-            }
-            self.lengths[mi] = length;
-            // Moment arms.
-            let mp = &plan.muscles[mi];
-            for (ci, crossing) in mp.crossings.iter().enumerate() {
-                let mut dl_dq = 0.0;
-                for &(source, mask, coupler) in &crossing.sources {
-                    let (w, v0) = kin.coordinate_twist[source];
-                    let mut d = 0.0;
-                    let mut bits = mask;
-                    while bits != 0 {
-                        let j = bits.trailing_zeros() as usize;
-                        bits &= bits - 1;
-                        if self.active[j] {
-                            let g = self.tension[j];
-                            d += v0.dot(g) + w.dot(self.points[j].cross(g));
-                        }
-                    }
-                    // Moving points that follow the source coordinate.
-                    for &j in &mp.moving {
-                        let p = &muscle.path[j];
-                        if let PathPointKind::Moving { components } = &p.kind {
-                            let rotation = kin.body_pose[p.body].rotation;
-                            for (k, comp) in components.iter().enumerate() {
-                                if let Some((c, _)) = comp
-                                    && *c == source
-                                {
-                                    d += self.moving_slope[j][k] * self.tension[j].dot(rotation.col(k));
-                                }
+                // Moving points that follow the source coordinate.
+                for &j in &mp.moving {
+                    let p = &muscle.path[j];
+                    if let PathPointKind::Moving { components } = &p.kind {
+                        let rotation = kin.body_pose[p.body].rotation;
+                        for (k, comp) in components.iter().enumerate() {
+                            if let Some((c, _)) = comp
+                                && *c == source
+                            {
+                                d += self.moving_slope[j][k] * self.tension[j].dot(rotation.col(k));
                             }
                         }
                     }
-                    let factor = match coupler {
-                        None => 1.0,
-                        Some(k) => {
-                            let cp = &model.couplers[k];
-                            cp.scale * cp.function.evaluate(kin.q[cp.independent]).1
-                        }
-                    };
-                    dl_dq += factor * d;
                 }
-                self.moment_arms[mp.offset + ci] = -dl_dq;
+                let factor = match coupler {
+                    None => 1.0,
+                    Some(k) => {
+                        let cp = &model.couplers[k];
+                        cp.scale * cp.function.evaluate(kin.q[cp.independent]).1
+                    }
+                };
+                dl_dq += factor * d;
             }
+            self.moment_arms[mp.offset + ci] = -dl_dq;
         }
     }
 

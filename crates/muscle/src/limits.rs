@@ -172,25 +172,67 @@ impl ForceLimits {
         lanes.active.reserve(hill.len());
         lanes.passive.reserve(2 * hill.len());
         let result = match dt {
-            Some(dt) if self.has_previous => self.compute_with::<false>(hill, lengths, Some(dt), edits, &mut lanes),
-            _ => self.compute_with::<true>(hill, lengths, None, edits, &mut lanes),
+            Some(dt) if self.has_previous => {
+                self.compute_with::<false>(hill, lengths, Some(dt), edits, None, &mut lanes)
+            }
+            _ => self.compute_with::<true>(hill, lengths, None, edits, None, &mut lanes),
         };
         self.lanes = lanes;
         self.warm_start = result.is_ok();
         result
     }
 
-    /// [`Self::compute`] with eq 5 (`FIXED` false, `dt` given) or static (`FIXED`).
+    /// [`Self::compute`] for the listed muscles only (ascending model indices; others out of
+    /// range are refused): the other muscles' limits, fibre lengths and statuses keep their
+    /// values. Each listed muscle gets exactly what [`Self::compute`] would give it.
+    pub fn compute_muscles(
+        &mut self,
+        hill: &HillModel,
+        lengths: &[f64],
+        dt: Option<f64>,
+        edits: &MuscleEdits,
+        muscles: &[usize],
+    ) -> Result<(), HillError> {
+        self.check_len("lengths", lengths.len())?;
+        self.check_len("muscles", hill.len())?;
+        if let Some(&m) = muscles.iter().find(|&&m| m >= hill.len()) {
+            return Err(HillError::InvalidInput {
+                muscle: format!("#{m}"),
+                message: format!("muscle index out of range (the model has {} muscles)", hill.len()),
+            });
+        }
+        let mut lanes = std::mem::take(&mut self.lanes);
+        lanes.active.clear();
+        lanes.passive.clear();
+        lanes.active.reserve(hill.len());
+        lanes.passive.reserve(2 * hill.len());
+        let result = match dt {
+            Some(dt) if self.has_previous => {
+                self.compute_with::<false>(hill, lengths, Some(dt), edits, Some(muscles), &mut lanes)
+            }
+            _ => self.compute_with::<true>(hill, lengths, None, edits, Some(muscles), &mut lanes),
+        };
+        self.lanes = lanes;
+        self.warm_start = result.is_ok();
+        result
+    }
+
+    /// [`Self::compute`] with eq 5 (`FIXED` false, `dt` given) or static (`FIXED`), for every
+    /// muscle or `only` the listed ones.
     fn compute_with<const FIXED: bool>(
         &mut self,
         hill: &HillModel,
         lengths: &[f64],
         dt: Option<f64>,
         edits: &MuscleEdits,
+        only: Option<&[usize]>,
         lanes: &mut Lanes,
     ) -> Result<(), HillError> {
         let mut error: Option<(usize, HillError)> = None;
-        for (m, mt) in hill.muscles.iter().enumerate() {
+        let count = only.map_or(hill.len(), <[usize]>::len);
+        for k in 0..count {
+            let m = only.map_or(k, |list| list[k]);
+            let mt = &hill.muscles[m];
             let velocity = match dt {
                 Some(dt) => Velocity::FiniteDifference {
                     previous_fiber_length: self.previous_fiber_length[m],

@@ -20,7 +20,7 @@ use crate::force_sharing::FeasibilitySolution;
 use crate::motion::SplineMotion;
 use crate::sample::{
     BodySetup, PlantedFeet, SampleResult, SampleTerms, SampleWorkspace, accept_sample, evaluate_sample,
-    prepare_dynamics, prepare_dynamics_rates, prepare_muscles,
+    prepare_dynamics, prepare_dynamics_rates, prepare_muscles, prepare_muscles_crossing,
 };
 
 /// Step of the one-sided differences of the cheap per-sample parts.
@@ -561,16 +561,29 @@ impl FeasibilityProblem {
             dk_dt_f += gqd * (-qd[c] / t_f) + gqdd * (-2.0 * qdd[c] / t_f);
             dz_dt_f += zqd * (-qd[c] / t_f) + zqdd * (-2.0 * qdd[c] / t_f);
         }
+        // The q directions recompute only the muscles crossing the coordinate (the others move
+        // whole paths rigidly: lengths, arms and limits stay), so the workspace starts from the
+        // base sample's and each direction puts back what it changed.
+        scratch.limits.min.copy_from_slice(&base.min);
+        scratch.limits.max.copy_from_slice(&base.max);
         for (d, &c) in self.dofs.iter().enumerate() {
-            // q direction: the dynamics change, and the muscles too if any muscle crosses the
-            // coordinate (the others move whole paths rigidly: lengths and arms stay).
             qp[c] = q[c] + STEP;
             prepare_dynamics(body, scratch, &qp, qd, qdd, stance, planted);
-            let crossed = body.muscle_dofs.contains(&c);
+            let crossing = body.plan.muscles_crossing(c);
+            let crossed = !crossing.is_empty() && body.muscle_dofs.contains(&c);
             if crossed {
-                prepare_muscles(body, scratch, &qp, dt)?;
+                prepare_muscles_crossing(body, scratch, &qp, dt, c)?;
             }
             let gq = self.delta_k(base, scratch, crossed) / STEP;
+            if crossed {
+                for &mu in crossing {
+                    scratch.limits.min[mu] = base.min[mu];
+                    scratch.limits.max[mu] = base.max[mu];
+                    scratch.limits.fiber_length_at_min[mu] = base.fiber_min[mu];
+                    scratch.limits.fiber_length_at_max[mu] = base.fiber_max[mu];
+                }
+                scratch.terms.arms.clone_from(&base.terms.arms);
+            }
             let zq = (scratch.terms.zmp_distance - z0) / STEP;
             for a in 0..4 {
                 let j = d * m + at.first + a;

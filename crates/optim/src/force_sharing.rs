@@ -120,10 +120,16 @@ impl std::fmt::Display for ShareError {
 
 impl std::error::Error for ShareError {}
 
+/// Clarabel's settings for the per-sample QPs. One step of iterative refinement per KKT solve
+/// instead of up to ten: on the repaired kick a K-and-gradients evaluation takes 18 % fewer
+/// instructions (callgrind: 2.54 G → 2.07 G for ten evaluations) with K unchanged to 12 digits,
+/// and the blocked QPs still meet KKT stationarity ≤ 1e-9 (`tests/feasibility_blocks.rs`);
+/// without refinement they do not (7.9e-9).
 fn settings() -> DefaultSettings<f64> {
     DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
+        .iterative_refinement_max_iter(1)
         .tol_gap_abs(1e-10)
         .tol_gap_rel(1e-10)
         .tol_feas(1e-10)

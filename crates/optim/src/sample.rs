@@ -14,7 +14,7 @@ use glam::DVec3;
 use sinew_core::Model;
 use sinew_dynamics::balance::{SupportPolygon, balance_term, foot_loads, ground_wrench, inverse_distance_weights, zmp};
 use sinew_dynamics::center_of_mass::center_of_mass;
-use sinew_dynamics::{DynamicsData, ExternalForce, MultibodyModel, rnea, rnea_with_external};
+use sinew_dynamics::{DynamicsData, ExternalForce, MultibodyModel, rnea_incremental, rnea_with_external};
 use sinew_muscle::edits::MuscleEdits;
 use sinew_muscle::limits::{ForceLimits, HillModel};
 use sinew_muscle::{GeometryPlan, MuscleGeometry};
@@ -269,7 +269,7 @@ pub fn prepare_dynamics(
 ) {
     let model = &setup.model;
     let tree = &setup.tree;
-    rnea(tree, &mut ws.dynamics, q, qd, qdd, &[]);
+    rnea_incremental(tree, &mut ws.dynamics, q, qd, qdd, &[]);
     let com = center_of_mass(tree, &ws.dynamics);
     let (left, right) = (&model.soles[setup.soles.0], &model.soles[setup.soles.1]);
     let mut supporting: [&sinew_core::model::Sole; 2] = [left, right];
@@ -330,7 +330,7 @@ pub(crate) fn prepare_dynamics_rates(
     qdd: &[f64],
     stance: Stance,
 ) {
-    rnea(&setup.tree, &mut ws.dynamics, q, qd, qdd, &[]);
+    rnea_incremental(&setup.tree, &mut ws.dynamics, q, qd, qdd, &[]);
     finish_dynamics(setup, ws, stance);
 }
 
@@ -393,6 +393,33 @@ pub fn prepare_muscles(setup: &BodySetup, ws: &mut SampleWorkspace, q: &[f64], d
     for (row, &c) in setup.muscle_dofs.iter().enumerate() {
         for (k, &m) in setup.pattern.muscles_of_dof[row].iter().enumerate() {
             ws.terms.arms[row][k] = ws.geometry.moment_arm(&setup.plan, m, c);
+        }
+    }
+    Ok(())
+}
+
+/// [`prepare_muscles`] for a pose that differs from the workspace's last prepared one in
+/// coordinate `c` alone: only the muscles crossing `c` are recomputed (geometry, limits and
+/// their moment-arm slots); the others' paths move rigidly, so their lengths, arms and limits
+/// stay what the workspace holds.
+pub(crate) fn prepare_muscles_crossing(
+    setup: &BodySetup,
+    ws: &mut SampleWorkspace,
+    q: &[f64],
+    dt: Option<f64>,
+    c: usize,
+) -> Result<(), String> {
+    let muscles = setup.plan.muscles_crossing(c);
+    ws.geometry.update_muscles(&setup.model, &setup.plan, q, muscles);
+    ws.limits.fatigue.copy_from_slice(&setup.fatigue);
+    ws.limits
+        .compute_muscles(&setup.hill, &ws.geometry.lengths, dt, &setup.edits, muscles)
+        .map_err(|e| e.to_string())?;
+    for (row, &rc) in setup.muscle_dofs.iter().enumerate() {
+        for (k, &m) in setup.pattern.muscles_of_dof[row].iter().enumerate() {
+            if muscles.binary_search(&m).is_ok() {
+                ws.terms.arms[row][k] = ws.geometry.moment_arm(&setup.plan, m, rc);
+            }
         }
     }
     Ok(())
