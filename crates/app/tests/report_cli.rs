@@ -160,7 +160,7 @@ fn report_of_the_repaired_kick_draws_every_figure() {
     assert_eq!(code, Some(0), "{err}");
     assert!(!err.contains("panicked"), "{err}");
     // Progress: a line per step off a terminal.
-    assert!(err.contains("[1/8] evaluating K at 20 samples"), "{err}");
+    assert!(err.contains("[1/8] evaluating K at 19 samples"), "{err}");
     assert!(err.contains("wrote 7 files"), "{err}");
 
     // 34 DOFs: 6 panels a row, 6 rows of 300 × 210 under an 80 px header.

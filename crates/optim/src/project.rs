@@ -60,10 +60,15 @@ pub const DEFAULT_SAMPLES: usize = 50;
 pub const DEFAULT_MAX_ITERATIONS: u64 = 200;
 /// Default t_f range (s).
 pub const DEFAULT_T_F_RANGE: [f64; 2] = [0.3, 3.0];
-/// n_s of the shipped kick: 20 rather than 50, so that `sinew repair` on it takes seconds (the
-/// cost of an SQP iteration grows with n_s); 20 samples over 1 s are 50 ms apart, finer than the
-/// kick's fastest joint motion, and the repaired kick stays feasible between them.
-pub const KICK_SAMPLES: usize = 20;
+/// n_s of the shipped kick: 19 rather than 50, so that `sinew repair` on it takes seconds (the
+/// cost of an SQP iteration grows with n_s); 19 samples over 1 s are 56 ms apart, finer than the
+/// kick's fastest joint motion. 19 and not 20: with 6 control points the cubic B-spline has
+/// 3 spans, and n_s − 1 = 18 puts a sample on each inner knot (u = 1/3, 2/3). q̈ is piecewise
+/// linear with its kinks at the knots, so that is where the ZMP and the torques peak between
+/// samples: with 20 samples the knot at 1/3 fell between two, and the repaired kick's ZMP left
+/// the sole there (K ≈ 20 at 2× and 4× denser sampling, all 20 samples ≤ ε); with 19 the
+/// repaired kick stays ≤ ε at 2× and 4× denser samples too.
+pub const KICK_SAMPLES: usize = 19;
 /// n_s of the shipped stand-up: 20 samples 75 ms apart over its 1.5 s, for a repair of seconds
 /// (as [`KICK_SAMPLES`]).
 pub const STANDUP_SAMPLES: usize = 20;

@@ -18,7 +18,7 @@ fn the_kick_repairs_to_epsilon() {
     let n_s: usize = std::env::var("SINEW_KICK_SAMPLES")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(20);
+        .unwrap_or(sinew_optim::project::KICK_SAMPLES);
     let body = BodySetup::new(model.clone(), MuscleEdits::for_model(&model)).unwrap();
     let problem = FeasibilityProblem::new(body, kick_dofs(&model), &motion, kick_schedule(), n_s, (0.3, 3.0)).unwrap();
     let settings = RepairSettings::default();

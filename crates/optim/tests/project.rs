@@ -470,7 +470,7 @@ fn inconsistent_projects_are_errors_with_lines() {
             .contains("two keyframes")
     );
     assert!(
-        kick_error("\"n_samples\": 20", "\"n_samples\": 1")
+        kick_error("\"n_samples\": 19", "\"n_samples\": 1")
             .to_string()
             .contains("solver.n_samples")
     );

@@ -106,9 +106,13 @@ fn without_the_right_vasti_the_stand_up_leans_on_the_left_foot() {
         intact.max_vasti_r_force
     );
     assert_eq!(weak.max_vasti_r_force, 0.0, "removed muscles exert no force");
-    // The intact stand-up (a symmetric sketch) stays close to the middle between the feet.
+    // The intact stand-up (a symmetric sketch) stays near the middle between the feet (the hip
+    // joints are 8.4 cm to either side): within 2.5 cm. Not exactly in the middle — the repair finds
+    // a feasible motion near the sketch, not a unique one, and its lateral drift has been 1 to
+    // 16 mm as the solver's rounding changed — while the weakened body's lean below is several
+    // times larger.
     assert!(
-        intact.mean_com_z.abs() < 0.01,
+        intact.mean_com_z.abs() < 0.025,
         "intact mean COM z {}",
         intact.mean_com_z
     );
