@@ -18,6 +18,7 @@ use super::camera::OrbitCamera;
 use super::colormap::{linear, viridis_color32};
 use super::forces::{AT_MAX_SHARE, ForceEvaluator, ForcesAt, MotionForces};
 use super::frame_log::FrameLog;
+use super::keyframe_editor::{DofSlider, EditCommand, KeyframeEditor};
 use super::renderer::{self, Uniforms, ViewportCallback};
 use super::scene::{SceneBuilder, SceneOptions, coordinates_at};
 use super::timeline::{self, TimelineView};
@@ -116,7 +117,7 @@ pub struct SinewApp {
     state: AppState,
     motion: SplineMotion,
     version: u64,
-    keyframes: Vec<f64>,
+    editor: KeyframeEditor,
     time: f64,
     playing: bool,
     camera: OrbitCamera,
@@ -161,14 +162,22 @@ impl SinewApp {
             Ok(e) => (Some(e), (format!("Opened {}.", state.source), false)),
             Err(e) => (None, (e, true)),
         };
-        let keyframes = state.project.keyframes.iter().map(|k| k.u).collect();
+        let sliders = DofSlider::for_model(&state.problem.body.model, &state.problem.dofs);
+        let (keyframes, status) = match state.project.keyframe_poses() {
+            Ok(k) => (k, status),
+            Err(e) => (
+                Vec::new(),
+                (format!("The project's keyframes cannot be edited: {e}"), true),
+            ),
+        };
+        let editor = KeyframeEditor::new(keyframes, sliders, state.original.control_points);
         let motion = state.original.clone();
         let q = state.problem.body.model.default_coordinates();
         Self {
             state,
             motion,
             version: 0,
-            keyframes,
+            editor,
             time: 0.0,
             playing: false,
             camera: OrbitCamera::default(),
@@ -216,6 +225,7 @@ impl SinewApp {
         ) {
             Ok(w) => {
                 self.worker = Some(w);
+                self.editor.repair_started(&self.motion);
                 self.progress = None;
                 self.outcome = None;
                 self.set_status("Repairing: every iterate is shown as it arrives.", false);
@@ -248,6 +258,7 @@ impl SinewApp {
         let elapsed = worker.elapsed().as_secs_f64();
         let cancelled = worker.cancel_requested();
         let mut latest: Option<Vec<f64>> = None;
+        let mut ended = false;
         for event in events {
             match event {
                 WorkerEvent::Iterate(p) => {
@@ -261,6 +272,7 @@ impl SinewApp {
                 WorkerEvent::Finished(result) => {
                     self.worker = None;
                     self.frame_log.report("repair finished");
+                    ended = true;
                     match result {
                         Ok(r) => {
                             let x = r.motion.to_vector();
@@ -301,6 +313,53 @@ impl SinewApp {
         }
         if let Some(x) = latest {
             self.apply_motion_vector(&x);
+        }
+        if ended {
+            // Accepting the repair's motion is one undo step.
+            let label = if cancelled { "Repair (cancelled)" } else { "Repair" };
+            self.editor.repair_ended(&self.motion, label);
+            self.sync_project();
+        }
+    }
+
+    /// Applies an edit command: a running repair is stopped first (the motion it had reached is
+    /// kept as one undo step), and a completed edit restarts it when "Repair while editing" is on.
+    fn edit(&mut self, ctx: &egui::Context, command: EditCommand) {
+        if command.edits() {
+            self.interrupt_repair();
+        }
+        let applied = self.editor.apply(command, &mut self.motion);
+        if applied.changed {
+            self.version += 1;
+            self.time = self.time.min(self.motion.t_f);
+            self.outcome = None;
+            self.sync_project();
+        }
+        if let Some((text, error)) = applied.message {
+            self.set_status(text, error);
+        }
+        if applied.settled && self.editor.repair_while_editing() {
+            self.start_repair(ctx);
+        }
+    }
+
+    /// Stops a running repair without waiting for it (its thread ends at its next check and its
+    /// result is dropped); the iterate on display stays, as one undo step.
+    fn interrupt_repair(&mut self) {
+        if let Some(worker) = self.worker.take() {
+            drop(worker);
+            self.editor
+                .repair_ended(&self.motion, "Repair (interrupted by an edit)");
+            self.progress = None;
+            self.sync_project();
+        }
+    }
+
+    /// Keeps the project's keyframes and spline equal to what is edited and shown.
+    fn sync_project(&mut self) {
+        self.state.project.keyframes = self.editor.project_keyframes(&self.state.project.dofs);
+        if let Err(e) = self.state.project.set_motion(&self.motion) {
+            self.set_status(format!("The project does not take the motion: {e}"), true);
         }
     }
 
@@ -359,6 +418,10 @@ impl SinewApp {
                 self.cancel_repair();
             }
         }
+        let u = self.time / self.motion.t_f.max(1e-9);
+        for command in self.editor.shortcuts(ui.ctx(), u) {
+            self.edit(ui.ctx(), command);
+        }
         self.advance_playback(ui);
 
         egui::Panel::top("sinew-top").show(ui, |ui| self.top_bar(ui));
@@ -372,6 +435,18 @@ impl SinewApp {
             .min_size(260.0)
             .show(ui, |ui| {
                 egui::ScrollArea::vertical().show(ui, |ui| self.side_panel(ui));
+            });
+        egui::Panel::left("sinew-keyframes")
+            .resizable(true)
+            .default_size(300.0)
+            .min_size(220.0)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| {
+                    let u = self.time / self.motion.t_f.max(1e-9);
+                    for command in self.editor.panel(ui, u, self.motion.t_f) {
+                        self.edit(ui.ctx(), command);
+                    }
+                });
             });
         egui::CentralPanel::no_frame().show(ui, |ui| self.viewport(ui));
 
@@ -411,13 +486,15 @@ impl SinewApp {
     fn timeline(&mut self, ui: &mut egui::Ui) {
         ui.add_space(4.0);
         let sample_k: Option<Vec<f64>> = self.forces.as_ref().map(|f| f.samples.iter().map(|s| s.k).collect());
+        let keyframes = self.editor.times();
         let action = timeline::show(
             ui,
             &TimelineView {
                 time: self.time,
                 t_f: self.motion.t_f,
                 playing: self.playing,
-                keyframes: &self.keyframes,
+                keyframes: &keyframes,
+                selected: self.editor.selected(),
                 sample_k: sample_k.as_deref(),
                 epsilon: self.state.settings.epsilon,
             },
@@ -431,6 +508,15 @@ impl SinewApp {
         if let Some(t) = action.scrub_to {
             self.set_time(t);
             self.playing = false;
+        }
+        if let Some(i) = action.select {
+            self.edit(ui.ctx(), EditCommand::Select(i));
+        }
+        if let Some((index, u)) = action.drag_keyframe {
+            self.edit(ui.ctx(), EditCommand::Retime { index, u, live: true });
+        }
+        if action.drag_keyframe_end {
+            self.edit(ui.ctx(), EditCommand::EndGesture);
         }
         ui.add_space(2.0);
     }
@@ -455,7 +541,7 @@ impl SinewApp {
                 ));
                 ui.end_row();
                 ui.label("keyframes");
-                ui.label(format!("{}", self.keyframes.len()));
+                ui.label(format!("{}", self.editor.keyframes().len()));
                 ui.end_row();
                 ui.label("samples n_s");
                 ui.label(format!("{}", problem.n_samples));
@@ -488,11 +574,8 @@ impl SinewApp {
                 .on_hover_text("Back to the project's motion")
                 .clicked()
             {
-                self.motion = self.state.original.clone();
-                self.version += 1;
-                self.outcome = None;
                 self.progress = None;
-                self.set_status("Back to the project's motion.", false);
+                self.edit(ui.ctx(), EditCommand::Reset(self.state.original.clone()));
             }
         });
         let progress_line = match (&self.progress, &self.worker) {
@@ -747,8 +830,28 @@ impl SinewApp {
     }
 
     /// Keyframe times as fractions of t_f.
-    pub fn keyframes(&self) -> &[f64] {
-        &self.keyframes
+    pub fn keyframes(&self) -> Vec<f64> {
+        self.editor.times()
+    }
+
+    /// The keyframe editor (its keyframes, selection and history).
+    pub fn editor(&self) -> &KeyframeEditor {
+        &self.editor
+    }
+
+    /// The keyframe editor, to change its settings.
+    pub fn editor_mut(&mut self) -> &mut KeyframeEditor {
+        &mut self.editor
+    }
+
+    /// The project as edited (keyframes and spline kept in step with the display).
+    pub fn project(&self) -> &Project {
+        &self.state.project
+    }
+
+    /// Applies an edit command as the UI does.
+    pub fn command(&mut self, ctx: &egui::Context, command: EditCommand) {
+        self.edit(ctx, command);
     }
 
     /// The displayed motion.

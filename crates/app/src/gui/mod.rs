@@ -5,7 +5,9 @@
 //! One concept per file: [`app`] (the eframe app and its panels), [`camera`] (orbit, pan, zoom),
 //! [`scene`] (instances from the model's pose), [`renderer`] (the wgpu pipeline behind egui's paint
 //! callback), [`timeline`], [`worker`] (the repair thread), [`forces`] (muscle forces per sample
-//! for the colours, on their own thread), [`colormap`] (viridis) and [`frame_log`] (frame times).
+//! for the colours, on their own thread), [`colormap`] (viridis) and [`frame_log`] (frame times);
+//! keyframe editing: [`keyframe_set`] (the edits and the refit), [`history`] (undo/redo) and
+//! [`keyframe_editor`] (commands, the editor panel and the shortcuts).
 //! Physics stays in f64; f32 appears only in what is drawn.
 
 pub mod app;
@@ -13,6 +15,9 @@ pub mod camera;
 pub mod colormap;
 pub mod forces;
 pub mod frame_log;
+pub mod history;
+pub mod keyframe_editor;
+pub mod keyframe_set;
 pub mod renderer;
 pub mod scene;
 pub mod timeline;
@@ -20,6 +25,8 @@ pub mod worker;
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_edit;
 
 use std::time::Instant;
 

@@ -176,7 +176,7 @@ fn cancel_stops_the_repair_and_keeps_the_best_motion() {
 
 /// A wgpu render state on a CPU (or any) adapter, preferring Vulkan, or None when the machine
 /// has no Vulkan or GL adapter at all.
-fn wgpu_render_state() -> Option<egui_wgpu::RenderState> {
+pub(super) fn wgpu_render_state() -> Option<egui_wgpu::RenderState> {
     let setup = egui_kittest::wgpu::default_wgpu_setup();
     let instance = pollster::block_on(setup.new_instance());
     let backends = eframe::wgpu::Backends::VULKAN | eframe::wgpu::Backends::GL;

@@ -1,6 +1,7 @@
 //! The timeline: play / pause, the time readout and t_f, and a track to scrub along, with the
 //! project's keyframes as diamonds, the samples as ticks coloured by their K against ε (green
-//! when feasible) and the playhead.
+//! when feasible) and the playhead. A diamond is clicked to select its keyframe and dragged to
+//! retime it (the editor keeps it between its neighbours); the selected one is drawn larger.
 
 use eframe::egui::{self, Color32, Pos2, Rect, Sense, Stroke, StrokeKind, vec2};
 
@@ -13,6 +14,12 @@ pub struct TimelineAction {
     pub toggle_play: bool,
     /// Back to the start.
     pub rewind: bool,
+    /// A keyframe diamond was clicked or began to be dragged.
+    pub select: Option<usize>,
+    /// A keyframe diamond is being dragged: its index and the pointer's normalized time.
+    pub drag_keyframe: Option<(usize, f64)>,
+    /// The drag of a keyframe diamond ended.
+    pub drag_keyframe_end: bool,
 }
 
 /// What the timeline shows.
@@ -25,6 +32,8 @@ pub struct TimelineView<'a> {
     pub playing: bool,
     /// Keyframe times as fractions of t_f.
     pub keyframes: &'a [f64],
+    /// The selected keyframe.
+    pub selected: Option<usize>,
     /// K of each sample (N²·m²), when known.
     pub sample_k: Option<&'a [f64]>,
     /// ε (N²·m²).
@@ -122,11 +131,35 @@ pub fn show(ui: &mut egui::Ui, view: &TimelineView<'_>) -> TimelineAction {
                 painter.rect_filled(r, 1.0, k_color(k, view.epsilon));
             }
         }
-        // Keyframes.
-        for &u in view.keyframes {
+        // Keyframes: each diamond its own widget, on top of the track (so it gets the pointer).
+        let u_of = |x: f32| ((x - track.left()) / track.width().max(1.0)).clamp(0.0, 1.0) as f64;
+        for (i, &u) in view.keyframes.iter().enumerate() {
             let x = x_of(u * t_f);
             let c = Pos2::new(x, track.center().y + 2.0);
-            let d = 6.0;
+            let selected = view.selected == Some(i);
+            let hit = Rect::from_center_size(c, vec2(14.0, 18.0));
+            let r = ui.interact(hit, ui.scope_id().with(("sinew-keyframe", i)), Sense::click_and_drag());
+            let label = format!("Keyframe {} at {:.3} s", i + 1, u * t_f);
+            r.widget_info(|| egui::WidgetInfo::selected(egui::Role::Button, true, selected, &label));
+            if r.clicked() || r.drag_started() {
+                action.select = Some(i);
+            }
+            if r.dragged()
+                && let Some(pos) = r.interact_pointer_pos()
+            {
+                action.drag_keyframe = Some((i, u_of(pos.x)));
+            }
+            if r.drag_stopped() {
+                action.drag_keyframe_end = true;
+            }
+            let hovered = r.hovered() || r.dragged();
+            r.on_hover_text(format!("{label}: click to select, drag to retime"));
+            let d = if selected { 8.0 } else if hovered { 7.0 } else { 6.0 };
+            let (fill, stroke) = if selected {
+                (Color32::from_rgb(255, 225, 120), Stroke::new(2.0, Color32::WHITE))
+            } else {
+                (Color32::from_rgb(240, 190, 60), Stroke::new(1.0, Color32::from_rgb(90, 60, 10)))
+            };
             painter.add(egui::Shape::convex_polygon(
                 vec![
                     Pos2::new(c.x, c.y - d),
@@ -134,8 +167,8 @@ pub fn show(ui: &mut egui::Ui, view: &TimelineView<'_>) -> TimelineAction {
                     Pos2::new(c.x, c.y + d),
                     Pos2::new(c.x - d, c.y),
                 ],
-                Color32::from_rgb(240, 190, 60),
-                Stroke::new(1.0, Color32::from_rgb(90, 60, 10)),
+                fill,
+                stroke,
             ));
         }
         // The playhead.
@@ -144,7 +177,7 @@ pub fn show(ui: &mut egui::Ui, view: &TimelineView<'_>) -> TimelineAction {
             [Pos2::new(x, rect.top()), Pos2::new(x, rect.bottom())],
             Stroke::new(2.0, visuals.selection.stroke.color),
         );
-        response.on_hover_text("Click or drag to scrub; diamonds: keyframes; ticks: samples (green: K ≤ ε)");
+        response.on_hover_text("Click or drag to scrub; diamonds: keyframes (click to select, drag to retime); ticks: samples (green: K ≤ ε)");
     });
     action
 }
