@@ -187,6 +187,8 @@ pub enum FatigueProgress<'a> {
         iteration: u64,
         /// max K (repair) or J (optimization).
         value: f64,
+        /// The iterate x (the spline's control points, then t_f), for live displays.
+        x: &'a [f64],
     },
     /// A repetition is done.
     Repetition(&'a RepetitionReport),
@@ -368,6 +370,7 @@ fn solve_repetition(
                 stage: Stage::Repair,
                 iteration: r.iteration,
                 value: r.max_k,
+                x: &r.x,
             })
         };
         let repaired = repair(problem, start, &settings.repair, Arc::clone(cancel), on_iterate)?;
@@ -404,6 +407,7 @@ fn solve_repetition(
                 stage: Stage::Optimize,
                 iteration: o.iteration,
                 value: o.objective,
+                x: &o.x,
             })
         }
     };

@@ -946,6 +946,38 @@ impl Project {
         Ok(edits)
     }
 
+    /// θ_u of the closeness objective (eqs 36–37): the user's motion, not the current spline
+    /// (which may be an earlier repair's or optimization's output). The dense `reference`
+    /// trajectory when the project has one (a captured motion), as its least-squares spline with
+    /// the project's control points and t_f (times normalized by the reference's last); else the
+    /// smoothest spline through the keyframes ([`SplineMotion::from_keyframes`]), the motion the
+    /// user sketched. Used by `sinew optimize`, `sinew fatigue` and the desktop app.
+    pub fn closeness_reference(&self) -> Result<SplineMotion, String> {
+        match &self.reference {
+            Some(r) => {
+                let last = r.times.last().copied().unwrap_or(0.0);
+                if !(last.is_finite() && last > 0.0) {
+                    return Err("closeness: the reference trajectory's last time must be positive".into());
+                }
+                let u: Vec<f64> = r.times.iter().map(|t| t / last).collect();
+                let columns = self
+                    .dofs
+                    .iter()
+                    .map(|d| {
+                        r.values
+                            .get(d)
+                            .cloned()
+                            .ok_or_else(|| format!("closeness: the reference has no values for DOF '{d}'"))
+                    })
+                    .collect::<Result<Vec<_>, String>>()?;
+                crate::spline_fit::fit_samples(&u, &columns, self.spline.control_points, self.spline.t_f)
+                    .map_err(|e| format!("closeness: the reference trajectory: {e}"))
+            }
+            None => SplineMotion::from_keyframes(&self.keyframe_poses()?, self.spline.control_points, self.spline.t_f)
+                .map_err(|e| format!("closeness: the keyframe-fitted motion: {e}")),
+        }
+    }
+
     /// The keyframes in DOF order.
     pub fn keyframe_poses(&self) -> Result<Vec<Keyframe>, String> {
         self.keyframes

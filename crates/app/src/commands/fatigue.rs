@@ -278,6 +278,7 @@ pub fn run(args: FatigueArgs) -> Result<ExitCode, String> {
                 stage,
                 iteration,
                 value,
+                ..
             } => {
                 if let Some(bar) = &bar {
                     let what = match stage {

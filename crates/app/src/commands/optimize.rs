@@ -47,7 +47,6 @@ use sinew_optim::spacetime::{OptimizeProgress, optimize_with_progress};
 
 use super::muscle_edit_args::MuscleEditArgs;
 use super::project_overrides::{SolverOverrides, load_project};
-use sinew_optim::spline_fit::fit_samples;
 
 /// Exit status of an optimization that ends infeasible.
 pub const EXIT_INFEASIBLE: u8 = 2;
@@ -139,33 +138,10 @@ pub(super) fn build_objective(
     Ok(match parse_objective(spec, weights, project, model)? {
         ObjectiveSpec::Effort => Objective::Effort,
         ObjectiveSpec::Height(point) => Objective::Height { point },
-        ObjectiveSpec::Closeness(weights) => {
-            let reference = match &project.reference {
-                Some(r) => {
-                    let last = r.times[r.times.len() - 1];
-                    let u: Vec<f64> = r.times.iter().map(|t| t / last).collect();
-                    let columns = project
-                        .dofs
-                        .iter()
-                        .map(|d| {
-                            r.values
-                                .get(d)
-                                .cloned()
-                                .ok_or_else(|| format!("closeness: the reference has no values for DOF '{d}'"))
-                        })
-                        .collect::<Result<Vec<_>, String>>()?;
-                    fit_samples(&u, &columns, project.spline.control_points, project.spline.t_f)
-                        .map_err(|e| format!("closeness: the reference trajectory: {e}"))?
-                }
-                None => SplineMotion::from_keyframes(
-                    &project.keyframe_poses()?,
-                    project.spline.control_points,
-                    project.spline.t_f,
-                )
-                .map_err(|e| format!("closeness: the keyframe-fitted motion: {e}"))?,
-            };
-            Objective::Closeness { reference, weights }
-        }
+        ObjectiveSpec::Closeness(weights) => Objective::Closeness {
+            reference: project.closeness_reference()?,
+            weights,
+        },
     })
 }
 

@@ -18,10 +18,14 @@ use super::camera::OrbitCamera;
 use super::colormap::{linear, viridis_color32};
 use super::forces::{AT_MAX_SHARE, ForceEvaluator, ForcesAt, MotionForces};
 use super::frame_log::FrameLog;
+use super::muscle_groups::MuscleGroupPanel;
+use super::plots::{self, PlotPanel, PlotView};
 use super::renderer::{self, Uniforms, ViewportCallback};
 use super::scene::{SceneBuilder, SceneOptions, coordinates_at};
+use super::solver_panel::{SolverAction, SolverPanel, SolverUpdate};
 use super::timeline::{self, TimelineView};
 use super::worker::{RepairWorker, WorkerEvent};
+use crate::report::evaluation::{SupportPhase, support_phases};
 
 /// The kick example (assets/motions/kick.sinew.json), built into the binary so that `sinew`
 /// opens it from any working directory.
@@ -136,6 +140,10 @@ pub struct SinewApp {
     status: (String, bool),
     viewport: Viewport3d,
     frame_log: FrameLog,
+    solver: SolverPanel,
+    groups: MuscleGroupPanel,
+    plots: PlotPanel,
+    phases: Vec<SupportPhase>,
 }
 
 impl SinewApp {
@@ -164,7 +172,15 @@ impl SinewApp {
         let keyframes = state.project.keyframes.iter().map(|k| k.u).collect();
         let motion = state.original.clone();
         let q = state.problem.body.model.default_coordinates();
+        let solver = SolverPanel::new(&state);
+        let groups = MuscleGroupPanel::new(&state);
+        let plots = PlotPanel::new(&state.problem.body.model);
+        let phases = support_phases(&state.problem);
         Self {
+            solver,
+            groups,
+            plots,
+            phases,
             state,
             motion,
             version: 0,
@@ -205,7 +221,7 @@ impl SinewApp {
     }
 
     fn start_repair(&mut self, ctx: &egui::Context) {
-        if self.worker.is_some() {
+        if self.worker.is_some() || self.solver.running() {
             return;
         }
         match RepairWorker::start(
@@ -340,6 +356,7 @@ impl SinewApp {
         let repairing = self.worker.is_some();
         let begun = self.frame_log.begin_frame(repairing);
         self.poll_worker();
+        self.poll_solver();
         self.poll_forces();
         if !ui.ctx().egui_wants_keyboard_input() {
             let (space, repair, cancel) = ui.input(|i| {
@@ -357,6 +374,7 @@ impl SinewApp {
             }
             if cancel {
                 self.cancel_repair();
+                self.solver_action(ui.ctx(), SolverAction::Cancel);
             }
         }
         self.advance_playback(ui);
@@ -366,6 +384,7 @@ impl SinewApp {
             .exact_size(24.0)
             .show(ui, |ui| self.status_bar(ui));
         egui::Panel::bottom("sinew-timeline").show(ui, |ui| self.timeline(ui));
+        self.plot_area(ui);
         egui::Panel::right("sinew-side")
             .resizable(true)
             .default_size(320.0)
@@ -380,7 +399,10 @@ impl SinewApp {
         // take the cores the solver needs.
         if self.playing {
             ui.ctx().request_repaint();
-        } else if self.worker.is_some() || self.forces.as_ref().map(|f| f.version) != Some(self.version) {
+        } else if self.worker.is_some()
+            || self.solver.running()
+            || self.forces.as_ref().map(|f| f.version) != Some(self.version)
+        {
             ui.ctx().request_repaint_after(std::time::Duration::from_millis(100));
         }
         self.frame_log.end_frame(begun, repairing);
@@ -469,8 +491,9 @@ impl SinewApp {
         ui.heading("Feasibility repair");
         ui.horizontal(|ui| {
             let running = self.worker.is_some();
+            let busy = running || self.solver.running();
             if ui
-                .add_enabled(!running, egui::Button::new(RichText::new("Repair").strong()))
+                .add_enabled(!busy, egui::Button::new(RichText::new("Repair").strong()))
                 .on_hover_text("Drive max K to ε with the minimax SQP (paper §7), live (ctrl+R)")
                 .clicked()
             {
@@ -484,7 +507,7 @@ impl SinewApp {
                 self.cancel_repair();
             }
             if ui
-                .add_enabled(!running && self.version != 0, egui::Button::new("Reset"))
+                .add_enabled(!busy && self.version != 0, egui::Button::new("Reset"))
                 .on_hover_text("Back to the project's motion")
                 .clicked()
             {
@@ -536,6 +559,8 @@ impl SinewApp {
                 o.iterations, o.wall_seconds, o.termination
             ));
         }
+
+        self.solver_and_group_sections(ui);
 
         ui.add_space(10.0);
         ui.heading("At the playhead");
@@ -720,6 +745,7 @@ impl SinewApp {
             Color32::from_rgba_unmultiplied(24, 26, 30, 190),
         );
         let head = match (&self.worker, &self.progress) {
+            _ if self.solver.running() => self.solver.headline().unwrap_or_default(),
             (Some(_), Some(p)) => format!("repairing · iteration {} · max K {:.3e}", p.iteration, p.max_k),
             (Some(_), None) => "repairing…".to_string(),
             _ => match &self.outcome {
@@ -735,6 +761,135 @@ impl SinewApp {
             egui::FontId::monospace(13.0),
             Color32::from_rgba_unmultiplied(20, 22, 26, 230),
         );
+    }
+}
+
+/// The hooks of the Optimize / Fatigue section ([`super::solver_panel`]), the muscle-group panel
+/// ([`super::muscle_groups`]) and the plots ([`super::plots`]).
+impl SinewApp {
+    fn solver_action(&mut self, ctx: &egui::Context, action: SolverAction) {
+        let started = match action {
+            SolverAction::Cancel => {
+                if self.solver.cancel() {
+                    self.set_status("Cancelling: the solver stops at its next check.", false);
+                }
+                return;
+            }
+            _ if self.worker.is_some() => Err("the repair runs: wait for it or cancel it".to_string()),
+            SolverAction::Optimize => self.solver.start_optimize(&self.state, &self.motion, ctx),
+            SolverAction::Fatigue => self.solver.start_fatigue(&self.state, &self.motion, ctx),
+        };
+        match started {
+            Ok(()) => self.set_status("Solving: every iterate is shown as it arrives.", false),
+            Err(e) => self.set_status(e, true),
+        }
+    }
+
+    fn poll_solver(&mut self) {
+        for update in self.solver.poll() {
+            match update {
+                SolverUpdate::Show(x) => {
+                    self.apply_motion_vector(&x);
+                }
+                SolverUpdate::Finished { motion, status, error } => {
+                    self.frame_log.report("solver finished");
+                    if let Some(m) = motion
+                        && !self.apply_motion_vector(&m.to_vector())
+                    {
+                        self.set_status(
+                            "The solver returned a motion of another shape; kept the last iterate.",
+                            true,
+                        );
+                        continue;
+                    }
+                    self.set_status(status, error);
+                }
+            }
+        }
+    }
+
+    /// Replaces the session by `state` (the same project with other strength edits): the force
+    /// evaluator restarts for its problem; the displayed motion stays.
+    fn replace_state(&mut self, state: AppState, ctx: &egui::Context) {
+        self.phases = support_phases(&state.problem);
+        self.builder = SceneBuilder::new(&state.problem);
+        self.state = state;
+        self.forces = None;
+        self.requested = None;
+        self.initial_max_k = None;
+        self.version += 1;
+        match ForceEvaluator::start(Arc::clone(&self.state.problem), ctx.clone()) {
+            Ok(e) => self.evaluator = Some(e),
+            Err(e) => {
+                self.evaluator = None;
+                self.set_status(e, true);
+            }
+        }
+    }
+
+    fn apply_group_edits(&mut self, ctx: &egui::Context) {
+        let before = self.forces.as_ref().map(|f| f.max_k());
+        match self.groups.edited_state(&self.state) {
+            Ok((state, edits)) => {
+                let n = edits.len();
+                self.replace_state(state, ctx);
+                self.groups.mark_applied(edits);
+                self.groups.max_k_before = before;
+                self.set_status(
+                    format!("Rebuilt the problem with {n} muscle-group edit(s); evaluating K per sample."),
+                    false,
+                );
+            }
+            Err(e) => self.set_status(format!("Cannot apply the muscle edits: {e}"), true),
+        }
+    }
+
+    fn solver_and_group_sections(&mut self, ui: &mut egui::Ui) {
+        let eps = self.state.settings.epsilon;
+        ui.add_space(10.0);
+        ui.heading("Optimize · Fatigue");
+        if let Some(action) = self.solver.show(ui, self.worker.is_some(), eps) {
+            self.solver_action(ui.ctx(), action);
+        }
+        ui.add_space(10.0);
+        egui::CollapsingHeader::new(RichText::new("Muscle groups").heading())
+            .id_salt("sinew-muscle-groups")
+            .default_open(false)
+            .show(ui, |ui| {
+                let idle = self.worker.is_none() && !self.solver.running();
+                let now = self
+                    .forces
+                    .as_ref()
+                    .filter(|f| f.version == self.version)
+                    .map(|f| f.max_k());
+                if self.groups.show(ui, idle, now) {
+                    self.apply_group_edits(ui.ctx());
+                }
+            });
+    }
+
+    fn plot_area(&mut self, ui: &mut egui::Ui) {
+        let open = self.plots.open;
+        let panel = egui::Panel::bottom("sinew-plots").resizable(open);
+        let panel = if open {
+            panel.default_size(plots::DEFAULT_HEIGHT).min_size(120.0)
+        } else {
+            panel
+        };
+        panel.show(ui, |ui| {
+            self.plots.header(ui);
+            if self.plots.open {
+                let view = PlotView {
+                    forces: self.forces.as_ref(),
+                    epsilon: self.state.settings.epsilon,
+                    time: self.time,
+                    model: &self.state.problem.body.model,
+                    phases: &self.phases,
+                    fatigue: self.solver.repetitions_done(),
+                };
+                self.plots.show(ui, &view);
+            }
+        });
     }
 }
 
@@ -795,6 +950,31 @@ impl SinewApp {
     pub fn status(&self) -> (&str, bool) {
         (&self.status.0, self.status.1)
     }
+
+    /// The Optimize / Fatigue section.
+    pub fn solver_panel(&self) -> &SolverPanel {
+        &self.solver
+    }
+
+    /// The Optimize / Fatigue section, to change its settings.
+    pub fn solver_panel_mut(&mut self) -> &mut SolverPanel {
+        &mut self.solver
+    }
+
+    /// The muscle-group panel, to change its settings.
+    pub fn muscle_groups_mut(&mut self) -> &mut MuscleGroupPanel {
+        &mut self.groups
+    }
+
+    /// The session (project, problem, settings).
+    pub fn state(&self) -> &AppState {
+        &self.state
+    }
+
+    /// The force pass shown.
+    pub fn forces(&self) -> Option<&MotionForces> {
+        self.forces.as_ref()
+    }
 }
 
 impl eframe::App for SinewApp {
@@ -806,6 +986,7 @@ impl eframe::App for SinewApp {
         if let Some(w) = &self.worker {
             w.cancel();
         }
+        self.solver.cancel();
         self.frame_log.report("at exit");
     }
 }

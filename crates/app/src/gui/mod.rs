@@ -5,7 +5,10 @@
 //! One concept per file: [`app`] (the eframe app and its panels), [`camera`] (orbit, pan, zoom),
 //! [`scene`] (instances from the model's pose), [`renderer`] (the wgpu pipeline behind egui's paint
 //! callback), [`timeline`], [`worker`] (the repair thread), [`forces`] (muscle forces per sample
-//! for the colours, on their own thread), [`colormap`] (viridis) and [`frame_log`] (frame times).
+//! for the colours, on their own thread), [`colormap`] (viridis) and [`frame_log`] (frame times);
+//! issue 8 items 4–5: [`solver_panel`] (Optimize with an objective picker and Fatigue ×N) running
+//! [`solver_jobs`] on [`solver_worker`]'s thread, [`muscle_groups`] (strength edits per group,
+//! rebuilding the problem) and [`plots`] (K, forces, ZMP path, fatigue, with egui_plot).
 //! Physics stays in f64; f32 appears only in what is drawn.
 
 pub mod app;
@@ -13,13 +16,20 @@ pub mod camera;
 pub mod colormap;
 pub mod forces;
 pub mod frame_log;
+pub mod muscle_groups;
+pub mod plots;
 pub mod renderer;
 pub mod scene;
+pub mod solver_jobs;
+pub mod solver_panel;
+pub mod solver_worker;
 pub mod timeline;
 pub mod worker;
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_panels;
 
 use std::time::Instant;
 

@@ -135,7 +135,7 @@ pub fn evaluate(project: &Project, model: &Model) -> Result<MotionReport, String
 }
 
 /// Each contact phase with the hull of its supporting feet's planted sole vertices.
-fn support_phases(problem: &FeasibilityProblem) -> Vec<SupportPhase> {
+pub fn support_phases(problem: &FeasibilityProblem) -> Vec<SupportPhase> {
     problem
         .schedule
         .phases
