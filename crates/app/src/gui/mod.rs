@@ -1,4 +1,4 @@
-//! The desktop app (issue 8, phase 1): the kick on the default model in a 3-D viewport of our own
+//! The desktop app (issue 8): the kick on the default model in a 3-D viewport of our own
 //! wgpu pipeline inside eframe, a timeline, and the feasibility repair running on a worker thread
 //! with every iterate streamed to the viewport.
 //!
@@ -8,6 +8,9 @@
 //! for the colours, on their own thread), [`colormap`] (viridis) and [`frame_log`] (frame times);
 //! keyframe editing: [`keyframe_set`] (the edits and the refit), [`history`] (undo/redo) and
 //! [`keyframe_editor`] (commands, the editor panel and the shortcuts).
+//! issue 8 items 4–5: [`solver_panel`] (Optimize with an objective picker and Fatigue ×N) running
+//! [`solver_jobs`] on [`solver_worker`]'s thread, [`muscle_groups`] (strength edits per group,
+//! rebuilding the problem) and [`plots`] (K, forces, ZMP path, fatigue, with egui_plot).
 //! Physics stays in f64; f32 appears only in what is drawn.
 
 pub mod app;
@@ -18,8 +21,13 @@ pub mod frame_log;
 pub mod history;
 pub mod keyframe_editor;
 pub mod keyframe_set;
+pub mod muscle_groups;
+pub mod plots;
 pub mod renderer;
 pub mod scene;
+pub mod solver_jobs;
+pub mod solver_panel;
+pub mod solver_worker;
 pub mod timeline;
 pub mod worker;
 
@@ -27,6 +35,8 @@ pub mod worker;
 mod tests;
 #[cfg(test)]
 mod tests_edit;
+#[cfg(test)]
+mod tests_panels;
 
 use std::time::Instant;
 
