@@ -64,6 +64,9 @@ enum Command {
     /// over repetitions (with --fatigue), a glTF of the motion, and an index.md with the key
     /// numbers.
     Report(commands::ReportArgs),
+    /// Saves a project over and over as the desktop app saves (for the crash test).
+    #[command(hide = true)]
+    SaveLoop(commands::SaveLoopArgs),
 }
 
 fn main() -> ExitCode {
@@ -89,6 +92,7 @@ fn main() -> ExitCode {
         Some(Command::Import(a)) => commands::run_import(a),
         Some(Command::Export(a)) => commands::run_export(a),
         Some(Command::Report(a)) => commands::run_report(a),
+        Some(Command::SaveLoop(a)) => commands::run_save_loop(a),
         None => gui::run(started),
     };
     match result {

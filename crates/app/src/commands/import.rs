@@ -132,8 +132,36 @@ enum Kind {
     Gltf,
 }
 
-/// Runs the import.
+/// Runs the import: builds the project and writes it (atomically) to `--out`.
 pub fn run(args: ImportArgs) -> Result<(), String> {
+    let (project, summary) = import_project(&args)?;
+    project.save(&args.out)?;
+    eprintln!("wrote {}: {summary}", args.out.display());
+    Ok(())
+}
+
+/// Imports a motion file with `sinew import`'s default options (the default model, two
+/// keyframes, six control points per DOF, both feet down throughout), as for `--out out`; the
+/// desktop app's import. Returns the project and what it holds, in words.
+pub fn import_with_defaults(input: &Path, out: &Path) -> Result<(Project, String), String> {
+    /// `sinew import`'s arguments, parsed with their defaults.
+    #[derive(clap::Parser)]
+    struct Defaults {
+        #[command(flatten)]
+        args: ImportArgs,
+    }
+    let parsed = <Defaults as clap::Parser>::try_parse_from([
+        "import".as_ref(),
+        input.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ])
+    .map_err(|e| format!("{}: {}", input.display(), e.kind()))?;
+    import_project(&parsed.args)
+}
+
+/// Builds the project of `args` (nothing is written); returns it and what it holds, in words.
+pub fn import_project(args: &ImportArgs) -> Result<(Project, String), String> {
     let input = &args.input;
     let kind = match extension(input).as_deref() {
         Some("mot") | Some("sto") => Kind::Table,
@@ -202,14 +230,14 @@ pub fn run(args: ImportArgs) -> Result<(), String> {
                     input.display()
                 ));
             };
-            import_table(&args, stance, model_ref)
+            import_table(args, stance, model_ref)
         }
-        Kind::Bvh | Kind::Gltf => import_skeleton(&args, matches!(kind, Kind::Bvh), stance, model_ref),
+        Kind::Bvh | Kind::Gltf => import_skeleton(args, matches!(kind, Kind::Bvh), stance, model_ref),
     }
 }
 
 /// Imports an OpenSim coordinate table.
-fn import_table(args: &ImportArgs, stance: Stance, model_ref: String) -> Result<(), String> {
+fn import_table(args: &ImportArgs, stance: Stance, model_ref: String) -> Result<(Project, String), String> {
     let input = &args.input;
     let model = load_model(args.model.as_deref())?;
     let (table, warnings) = Storage::read_with_warnings(input).map_err(|e| e.to_string())?;
@@ -246,10 +274,8 @@ fn import_table(args: &ImportArgs, stance: Stance, model_ref: String) -> Result<
     // The model path was given relative to the working directory; the project resolves it
     // relative to its own directory.
     project.rebase_model(Path::new("."), &base_dir(&args.out));
-    project.save(&args.out)?;
-    eprintln!(
-        "wrote {}: {} frames over {} s ({}), {} DOFs, {} keyframes, {} control points, n_s = {}",
-        args.out.display(),
+    let summary = format!(
+        "{} frames over {} s ({}), {} DOFs, {} keyframes, {} control points, n_s = {}",
         imported.frames,
         project.spline.t_f,
         if imported.degrees { "degrees" } else { "radians" },
@@ -258,7 +284,7 @@ fn import_table(args: &ImportArgs, stance: Stance, model_ref: String) -> Result<
         project.spline.control_points,
         project.solver.n_samples
     );
-    Ok(())
+    Ok((project, summary))
 }
 
 /// Reads a BVH or glTF/VRM file as a skeleton motion, with the file's VRM humanoid.
@@ -383,7 +409,12 @@ fn skeleton_project(
 }
 
 /// Imports a BVH, glTF or VRM skeleton motion.
-fn import_skeleton(args: &ImportArgs, bvh: bool, stance: Option<Stance>, model_ref: String) -> Result<(), String> {
+fn import_skeleton(
+    args: &ImportArgs,
+    bvh: bool,
+    stance: Option<Stance>,
+    model_ref: String,
+) -> Result<(Project, String), String> {
     let input = &args.input;
     let source = input.display().to_string();
     let model = load_model(args.model.as_deref())?;
@@ -514,11 +545,9 @@ fn import_skeleton(args: &ImportArgs, bvh: bool, stance: Option<Stance>, model_r
     );
     project.check().map_err(|(f, m)| format!("field `{f}`: {m}"))?;
     project.rebase_model(Path::new("."), &base_dir(&args.out));
-    project.save(&args.out)?;
-    eprintln!(
-        "wrote {}: {} frames over {} s, {} DOFs, {} keyframes, {} control points (largest deviation from the frames \
-         {:.2}°), n_s = {}",
-        args.out.display(),
+    let summary = format!(
+        "{} frames over {} s, {} DOFs, {} keyframes, {} control points (largest deviation from the frames {:.2}°), \
+         n_s = {}",
         fit.frames.len(),
         project.spline.t_f,
         project.dofs.len(),
@@ -527,5 +556,5 @@ fn import_skeleton(args: &ImportArgs, bvh: bool, stance: Option<Stance>, model_r
         spline_error.to_degrees(),
         project.solver.n_samples
     );
-    Ok(())
+    Ok((project, summary))
 }

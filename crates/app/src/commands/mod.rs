@@ -13,19 +13,21 @@ mod optimize;
 mod project_overrides;
 mod repair;
 mod report;
+mod save_loop;
 mod static_optimization;
 
 use std::path::PathBuf;
 
 use clap::{Subcommand, ValueEnum};
 
-pub use export::{ExportArgs, run as run_export};
+pub use export::{ExportArgs, ExportOptions, export_motion, run as run_export};
 pub use fatigue::{FatigueArgs, run as run_fatigue};
-pub use import::{ImportArgs, run as run_import};
+pub use import::{ImportArgs, import_with_defaults, run as run_import};
 pub use inverse_dynamics::{IdArgs, run as run_id};
 pub use optimize::{OptimizeArgs, run as run_optimize};
 pub use repair::{RepairArgs, run as run_repair};
 pub use report::{ReportArgs, run as run_report};
+pub use save_loop::{SaveLoopArgs, run as run_save_loop};
 pub use static_optimization::{SoArgs, run as run_so};
 
 /// `sinew model …`

@@ -16,6 +16,7 @@ use sinew_optim::repair::RepairSettings;
 
 use super::camera::OrbitCamera;
 use super::colormap::{linear, viridis_color32};
+use super::file_session::{Document, FileEvent, FileSession};
 use super::forces::{AT_MAX_SHARE, ForceEvaluator, ForcesAt, MotionForces};
 use super::frame_log::FrameLog;
 use super::renderer::{self, Uniforms, ViewportCallback};
@@ -136,6 +137,7 @@ pub struct SinewApp {
     status: (String, bool),
     viewport: Viewport3d,
     frame_log: FrameLog,
+    files: FileSession,
 }
 
 impl SinewApp {
@@ -155,6 +157,20 @@ impl SinewApp {
             }
             None => Viewport3d::Unavailable,
         };
+        let frame_log = FrameLog::new(started, FrameLog::enabled_by_env());
+        let mut app = Self::on_state(ctx, state, viewport, frame_log, FileSession::detached());
+        app.files.set_document(None, Some(app.motion.clone()));
+        app
+    }
+
+    /// A fresh session on `state` that keeps the renderer, the frame log and the file side.
+    fn on_state(
+        ctx: &egui::Context,
+        state: AppState,
+        viewport: Viewport3d,
+        frame_log: FrameLog,
+        files: FileSession,
+    ) -> Self {
         let mut builder = SceneBuilder::new(&state.problem);
         let bounds = builder.motion_bounds(&state.problem, &state.original);
         let (evaluator, status) = match ForceEvaluator::start(Arc::clone(&state.problem), ctx.clone()) {
@@ -187,7 +203,54 @@ impl SinewApp {
             initial_max_k: None,
             status,
             viewport,
-            frame_log: FrameLog::new(started, FrameLog::enabled_by_env()),
+            frame_log,
+            files,
+        }
+    }
+
+    /// Replaces the session with `state` (an opened, imported or recovered project): the repair
+    /// is cancelled, the force evaluator restarted on the new problem, the camera reframed.
+    fn replace_state(&mut self, ctx: &egui::Context, state: AppState) {
+        let viewport = std::mem::replace(&mut self.viewport, Viewport3d::Unavailable);
+        let frame_log = std::mem::replace(&mut self.frame_log, FrameLog::new(Instant::now(), false));
+        let files = std::mem::replace(&mut self.files, FileSession::detached());
+        let options = self.options;
+        // The old session drops here: its repair is cancelled, its force thread stopped.
+        *self = Self::on_state(ctx, state, viewport, frame_log, files);
+        self.options = options;
+    }
+
+    /// The file side (to attach the user's directories at start).
+    pub fn files_mut(&mut self) -> &mut FileSession {
+        &mut self.files
+    }
+
+    /// One frame of file handling and what it asks of the session.
+    fn handle_files(&mut self, ctx: &egui::Context) {
+        let events = self.files.frame(
+            ctx,
+            &Document {
+                project: &self.state.project,
+                motion: &self.motion,
+                model: &self.state.problem.body.model,
+                version: self.version,
+            },
+        );
+        for event in events {
+            match event {
+                FileEvent::Replace(loaded) => {
+                    let loaded = *loaded;
+                    self.replace_state(ctx, loaded.state);
+                    let saved = loaded.saved.then(|| self.motion.clone());
+                    self.files.set_document(loaded.path, saved);
+                    self.set_status(loaded.note, false);
+                }
+                FileEvent::Saved { project, source } => {
+                    self.state.project = *project;
+                    self.state.source = source;
+                }
+                FileEvent::Status(text, error) => self.set_status(text, error),
+            }
         }
     }
 
@@ -341,6 +404,7 @@ impl SinewApp {
         let begun = self.frame_log.begin_frame(repairing);
         self.poll_worker();
         self.poll_forces();
+        self.handle_files(ui.ctx());
         if !ui.ctx().egui_wants_keyboard_input() {
             let (space, repair, cancel) = ui.input(|i| {
                 (
@@ -393,6 +457,9 @@ impl SinewApp {
             ui.label(RichText::new(&self.state.source).monospace());
             ui.separator();
             ui.label(format!("model: {}", self.state.problem.body.model.name));
+            ui.separator();
+            let modified = self.files.modified(&self.motion);
+            self.files.menu(ui, modified);
         });
     }
 
@@ -795,6 +862,22 @@ impl SinewApp {
     pub fn status(&self) -> (&str, bool) {
         (&self.status.0, self.status.1)
     }
+
+    /// The session (its project and where it came from).
+    pub fn state(&self) -> &AppState {
+        &self.state
+    }
+
+    /// The file side.
+    pub fn files(&self) -> &FileSession {
+        &self.files
+    }
+
+    /// Changes the displayed motion as an edit would (a new version).
+    pub fn edit_motion(&mut self, edit: impl FnOnce(&mut SplineMotion)) {
+        edit(&mut self.motion);
+        self.version += 1;
+    }
 }
 
 impl eframe::App for SinewApp {
@@ -806,6 +889,7 @@ impl eframe::App for SinewApp {
         if let Some(w) = &self.worker {
             w.cancel();
         }
+        self.files.on_exit();
         self.frame_log.report("at exit");
     }
 }

@@ -6,13 +6,25 @@
 //! [`scene`] (instances from the model's pose), [`renderer`] (the wgpu pipeline behind egui's paint
 //! callback), [`timeline`], [`worker`] (the repair thread), [`forces`] (muscle forces per sample
 //! for the colours, on their own thread), [`colormap`] (viridis) and [`frame_log`] (frame times).
+//! Files: [`file_session`] (open, save, import, export, autosave, recovery) over
+//! [`project_file`], [`file_job`] (file work off the UI thread), [`file_kind`], [`path_entry`]
+//! and [`native_dialog`] (the dialogs), [`recent_files`], [`autosave`] and [`app_dirs`].
 //! Physics stays in f64; f32 appears only in what is drawn.
 
 pub mod app;
+pub mod app_dirs;
+pub mod autosave;
 pub mod camera;
 pub mod colormap;
+pub mod file_job;
+pub mod file_kind;
+pub mod file_session;
 pub mod forces;
 pub mod frame_log;
+pub mod native_dialog;
+pub mod path_entry;
+pub mod project_file;
+pub mod recent_files;
 pub mod renderer;
 pub mod scene;
 pub mod timeline;
@@ -20,6 +32,8 @@ pub mod worker;
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_files;
 
 use std::time::Instant;
 
@@ -43,12 +57,14 @@ pub fn run(started: Instant) -> Result<(), String> {
         options,
         Box::new(move |cc| {
             let render_state = cc.wgpu_render_state.clone();
-            Ok(Box::new(app::SinewApp::new(
-                &cc.egui_ctx,
-                state,
-                render_state.as_ref(),
-                started,
-            )))
+            let mut app = app::SinewApp::new(&cc.egui_ctx, state, render_state.as_ref(), started);
+            match app_dirs::AppDirs::from_env() {
+                Some(dirs) => app
+                    .files_mut()
+                    .attach(dirs, autosave::AUTOSAVE_INTERVAL, native_dialog::available()),
+                None => eprintln!("note: no $HOME or XDG directories: no recent files, no autosave"),
+            }
+            Ok(Box::new(app))
         }),
     )
     .map_err(|e| format!("cannot open the desktop app's window: {e}"))
