@@ -8,14 +8,22 @@
 //! for the colours, on their own thread), [`colormap`] (viridis) and [`frame_log`] (frame times);
 //! keyframe editing: [`keyframe_set`] (the edits and the refit), [`history`] (undo/redo) and
 //! [`keyframe_editor`] (commands, the editor panel and the shortcuts).
-//! issue 8 items 4–5: [`solver_panel`] (Optimize with an objective picker and Fatigue ×N) running
+//! Solvers: [`solver_panel`] (Optimize with an objective picker and Fatigue ×N) running
 //! [`solver_jobs`] on [`solver_worker`]'s thread, [`muscle_groups`] (strength edits per group,
 //! rebuilding the problem) and [`plots`] (K, forces, ZMP path, fatigue, with egui_plot).
+//! Files: [`file_session`] (open, save, import, export, autosave, recovery) over
+//! [`project_file`], [`file_job`] (file work off the UI thread), [`file_kind`], [`path_entry`]
+//! and [`native_dialog`] (the dialogs), [`recent_files`], [`autosave`] and [`app_dirs`].
 //! Physics stays in f64; f32 appears only in what is drawn.
 
 pub mod app;
+pub mod app_dirs;
+pub mod autosave;
 pub mod camera;
 pub mod colormap;
+pub mod file_job;
+pub mod file_kind;
+pub mod file_session;
 pub mod forces;
 pub mod frame_log;
 pub mod history;
@@ -23,6 +31,10 @@ pub mod keyframe_editor;
 pub mod keyframe_set;
 pub mod muscle_groups;
 pub mod plots;
+pub mod native_dialog;
+pub mod path_entry;
+pub mod project_file;
+pub mod recent_files;
 pub mod renderer;
 pub mod scene;
 pub mod solver_jobs;
@@ -37,6 +49,8 @@ mod tests;
 mod tests_edit;
 #[cfg(test)]
 mod tests_panels;
+#[cfg(test)]
+mod tests_files;
 
 use std::time::Instant;
 
@@ -60,12 +74,14 @@ pub fn run(started: Instant) -> Result<(), String> {
         options,
         Box::new(move |cc| {
             let render_state = cc.wgpu_render_state.clone();
-            Ok(Box::new(app::SinewApp::new(
-                &cc.egui_ctx,
-                state,
-                render_state.as_ref(),
-                started,
-            )))
+            let mut app = app::SinewApp::new(&cc.egui_ctx, state, render_state.as_ref(), started);
+            match app_dirs::AppDirs::from_env() {
+                Some(dirs) => app
+                    .files_mut()
+                    .attach(dirs, autosave::AUTOSAVE_INTERVAL, native_dialog::available()),
+                None => eprintln!("note: no $HOME or XDG directories: no recent files, no autosave"),
+            }
+            Ok(Box::new(app))
         }),
     )
     .map_err(|e| format!("cannot open the desktop app's window: {e}"))
