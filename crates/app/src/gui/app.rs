@@ -16,12 +16,18 @@ use sinew_optim::repair::RepairSettings;
 
 use super::camera::OrbitCamera;
 use super::colormap::{linear, viridis_color32};
+use super::file_session::{Document, FileEvent, FileSession};
 use super::forces::{AT_MAX_SHARE, ForceEvaluator, ForcesAt, MotionForces};
 use super::frame_log::FrameLog;
+use super::keyframe_editor::{DofSlider, EditCommand, KeyframeEditor};
+use super::muscle_groups::MuscleGroupPanel;
+use super::plots::{self, PlotPanel, PlotView};
 use super::renderer::{self, Uniforms, ViewportCallback};
 use super::scene::{SceneBuilder, SceneOptions, coordinates_at};
+use super::solver_panel::{SolverAction, SolverPanel, SolverUpdate};
 use super::timeline::{self, TimelineView};
 use super::worker::{RepairWorker, WorkerEvent};
+use crate::report::evaluation::{SupportPhase, support_phases};
 
 /// The kick example (assets/motions/kick.sinew.json), built into the binary so that `sinew`
 /// opens it from any working directory.
@@ -116,7 +122,7 @@ pub struct SinewApp {
     state: AppState,
     motion: SplineMotion,
     version: u64,
-    keyframes: Vec<f64>,
+    editor: KeyframeEditor,
     time: f64,
     playing: bool,
     camera: OrbitCamera,
@@ -136,6 +142,11 @@ pub struct SinewApp {
     status: (String, bool),
     viewport: Viewport3d,
     frame_log: FrameLog,
+    solver: SolverPanel,
+    groups: MuscleGroupPanel,
+    plots: PlotPanel,
+    phases: Vec<SupportPhase>,
+    files: FileSession,
 }
 
 impl SinewApp {
@@ -155,20 +166,50 @@ impl SinewApp {
             }
             None => Viewport3d::Unavailable,
         };
+        let frame_log = FrameLog::new(started, FrameLog::enabled_by_env());
+        let mut app = Self::on_state(ctx, state, viewport, frame_log, FileSession::detached());
+        app.files.set_document(None, Some(app.motion.clone()));
+        app
+    }
+
+    /// A fresh session on `state` that keeps the renderer, the frame log and the file side.
+    fn on_state(
+        ctx: &egui::Context,
+        state: AppState,
+        viewport: Viewport3d,
+        frame_log: FrameLog,
+        files: FileSession,
+    ) -> Self {
         let mut builder = SceneBuilder::new(&state.problem);
         let bounds = builder.motion_bounds(&state.problem, &state.original);
         let (evaluator, status) = match ForceEvaluator::start(Arc::clone(&state.problem), ctx.clone()) {
             Ok(e) => (Some(e), (format!("Opened {}.", state.source), false)),
             Err(e) => (None, (e, true)),
         };
-        let keyframes = state.project.keyframes.iter().map(|k| k.u).collect();
+        let sliders = DofSlider::for_model(&state.problem.body.model, &state.problem.dofs);
+        let (keyframes, status) = match state.project.keyframe_poses() {
+            Ok(k) => (k, status),
+            Err(e) => (
+                Vec::new(),
+                (format!("The project's keyframes cannot be edited: {e}"), true),
+            ),
+        };
+        let editor = KeyframeEditor::new(keyframes, sliders, state.original.control_points);
         let motion = state.original.clone();
         let q = state.problem.body.model.default_coordinates();
+        let solver = SolverPanel::new(&state);
+        let groups = MuscleGroupPanel::new(&state);
+        let plots = PlotPanel::new(&state.problem.body.model);
+        let phases = support_phases(&state.problem);
         Self {
+            solver,
+            groups,
+            plots,
+            phases,
             state,
             motion,
             version: 0,
-            keyframes,
+            editor,
             time: 0.0,
             playing: false,
             camera: OrbitCamera::default(),
@@ -187,7 +228,54 @@ impl SinewApp {
             initial_max_k: None,
             status,
             viewport,
-            frame_log: FrameLog::new(started, FrameLog::enabled_by_env()),
+            frame_log,
+            files,
+        }
+    }
+
+    /// Replaces the session with `state` (an opened, imported or recovered project): the repair
+    /// is cancelled, the force evaluator restarted on the new problem, the camera reframed.
+    fn replace_state(&mut self, ctx: &egui::Context, state: AppState) {
+        let viewport = std::mem::replace(&mut self.viewport, Viewport3d::Unavailable);
+        let frame_log = std::mem::replace(&mut self.frame_log, FrameLog::new(Instant::now(), false));
+        let files = std::mem::replace(&mut self.files, FileSession::detached());
+        let options = self.options;
+        // The old session drops here: its repair is cancelled, its force thread stopped.
+        *self = Self::on_state(ctx, state, viewport, frame_log, files);
+        self.options = options;
+    }
+
+    /// The file side (to attach the user's directories at start).
+    pub fn files_mut(&mut self) -> &mut FileSession {
+        &mut self.files
+    }
+
+    /// One frame of file handling and what it asks of the session.
+    fn handle_files(&mut self, ctx: &egui::Context) {
+        let events = self.files.frame(
+            ctx,
+            &Document {
+                project: &self.state.project,
+                motion: &self.motion,
+                model: &self.state.problem.body.model,
+                version: self.version,
+            },
+        );
+        for event in events {
+            match event {
+                FileEvent::Replace(loaded) => {
+                    let loaded = *loaded;
+                    self.replace_state(ctx, loaded.state);
+                    let saved = loaded.saved.then(|| self.motion.clone());
+                    self.files.set_document(loaded.path, saved);
+                    self.set_status(loaded.note, false);
+                }
+                FileEvent::Saved { project, source } => {
+                    self.state.project = *project;
+                    self.state.source = source;
+                }
+                FileEvent::Status(text, error) => self.set_status(text, error),
+            }
         }
     }
 
@@ -205,7 +293,7 @@ impl SinewApp {
     }
 
     fn start_repair(&mut self, ctx: &egui::Context) {
-        if self.worker.is_some() {
+        if self.worker.is_some() || self.solver.running() {
             return;
         }
         match RepairWorker::start(
@@ -216,6 +304,7 @@ impl SinewApp {
         ) {
             Ok(w) => {
                 self.worker = Some(w);
+                self.editor.repair_started(&self.motion);
                 self.progress = None;
                 self.outcome = None;
                 self.set_status("Repairing: every iterate is shown as it arrives.", false);
@@ -248,6 +337,7 @@ impl SinewApp {
         let elapsed = worker.elapsed().as_secs_f64();
         let cancelled = worker.cancel_requested();
         let mut latest: Option<Vec<f64>> = None;
+        let mut ended = false;
         for event in events {
             match event {
                 WorkerEvent::Iterate(p) => {
@@ -261,6 +351,7 @@ impl SinewApp {
                 WorkerEvent::Finished(result) => {
                     self.worker = None;
                     self.frame_log.report("repair finished");
+                    ended = true;
                     match result {
                         Ok(r) => {
                             let x = r.motion.to_vector();
@@ -302,6 +393,53 @@ impl SinewApp {
         if let Some(x) = latest {
             self.apply_motion_vector(&x);
         }
+        if ended {
+            // Accepting the repair's motion is one undo step.
+            let label = if cancelled { "Repair (cancelled)" } else { "Repair" };
+            self.editor.repair_ended(&self.motion, label);
+            self.sync_project();
+        }
+    }
+
+    /// Applies an edit command: a running repair is stopped first (the motion it had reached is
+    /// kept as one undo step), and a completed edit restarts it when "Repair while editing" is on.
+    fn edit(&mut self, ctx: &egui::Context, command: EditCommand) {
+        if command.edits() {
+            self.interrupt_repair();
+        }
+        let applied = self.editor.apply(command, &mut self.motion);
+        if applied.changed {
+            self.version += 1;
+            self.time = self.time.min(self.motion.t_f);
+            self.outcome = None;
+            self.sync_project();
+        }
+        if let Some((text, error)) = applied.message {
+            self.set_status(text, error);
+        }
+        if applied.settled && self.editor.repair_while_editing() {
+            self.start_repair(ctx);
+        }
+    }
+
+    /// Stops a running repair without waiting for it (its thread ends at its next check and its
+    /// result is dropped); the iterate on display stays, as one undo step.
+    fn interrupt_repair(&mut self) {
+        if let Some(worker) = self.worker.take() {
+            drop(worker);
+            self.editor
+                .repair_ended(&self.motion, "Repair (interrupted by an edit)");
+            self.progress = None;
+            self.sync_project();
+        }
+    }
+
+    /// Keeps the project's keyframes and spline equal to what is edited and shown.
+    fn sync_project(&mut self) {
+        self.state.project.keyframes = self.editor.project_keyframes(&self.state.project.dofs);
+        if let Err(e) = self.state.project.set_motion(&self.motion) {
+            self.set_status(format!("The project does not take the motion: {e}"), true);
+        }
     }
 
     fn poll_forces(&mut self) {
@@ -340,7 +478,9 @@ impl SinewApp {
         let repairing = self.worker.is_some();
         let begun = self.frame_log.begin_frame(repairing);
         self.poll_worker();
+        self.poll_solver();
         self.poll_forces();
+        self.handle_files(ui.ctx());
         if !ui.ctx().egui_wants_keyboard_input() {
             let (space, repair, cancel) = ui.input(|i| {
                 (
@@ -357,7 +497,12 @@ impl SinewApp {
             }
             if cancel {
                 self.cancel_repair();
+                self.solver_action(ui.ctx(), SolverAction::Cancel);
             }
+        }
+        let u = self.time / self.motion.t_f.max(1e-9);
+        for command in self.editor.shortcuts(ui.ctx(), u) {
+            self.edit(ui.ctx(), command);
         }
         self.advance_playback(ui);
 
@@ -366,12 +511,25 @@ impl SinewApp {
             .exact_size(24.0)
             .show(ui, |ui| self.status_bar(ui));
         egui::Panel::bottom("sinew-timeline").show(ui, |ui| self.timeline(ui));
+        self.plot_area(ui);
         egui::Panel::right("sinew-side")
             .resizable(true)
             .default_size(320.0)
             .min_size(260.0)
             .show(ui, |ui| {
                 egui::ScrollArea::vertical().show(ui, |ui| self.side_panel(ui));
+            });
+        egui::Panel::left("sinew-keyframes")
+            .resizable(true)
+            .default_size(300.0)
+            .min_size(220.0)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| {
+                    let u = self.time / self.motion.t_f.max(1e-9);
+                    for command in self.editor.panel(ui, u, self.motion.t_f) {
+                        self.edit(ui.ctx(), command);
+                    }
+                });
             });
         egui::CentralPanel::no_frame().show(ui, |ui| self.viewport(ui));
 
@@ -380,7 +538,10 @@ impl SinewApp {
         // take the cores the solver needs.
         if self.playing {
             ui.ctx().request_repaint();
-        } else if self.worker.is_some() || self.forces.as_ref().map(|f| f.version) != Some(self.version) {
+        } else if self.worker.is_some()
+            || self.solver.running()
+            || self.forces.as_ref().map(|f| f.version) != Some(self.version)
+        {
             ui.ctx().request_repaint_after(std::time::Duration::from_millis(100));
         }
         self.frame_log.end_frame(begun, repairing);
@@ -393,6 +554,9 @@ impl SinewApp {
             ui.label(RichText::new(&self.state.source).monospace());
             ui.separator();
             ui.label(format!("model: {}", self.state.problem.body.model.name));
+            ui.separator();
+            let modified = self.files.modified(&self.motion);
+            self.files.menu(ui, modified);
         });
     }
 
@@ -411,13 +575,15 @@ impl SinewApp {
     fn timeline(&mut self, ui: &mut egui::Ui) {
         ui.add_space(4.0);
         let sample_k: Option<Vec<f64>> = self.forces.as_ref().map(|f| f.samples.iter().map(|s| s.k).collect());
+        let keyframes = self.editor.times();
         let action = timeline::show(
             ui,
             &TimelineView {
                 time: self.time,
                 t_f: self.motion.t_f,
                 playing: self.playing,
-                keyframes: &self.keyframes,
+                keyframes: &keyframes,
+                selected: self.editor.selected(),
                 sample_k: sample_k.as_deref(),
                 epsilon: self.state.settings.epsilon,
             },
@@ -431,6 +597,15 @@ impl SinewApp {
         if let Some(t) = action.scrub_to {
             self.set_time(t);
             self.playing = false;
+        }
+        if let Some(i) = action.select {
+            self.edit(ui.ctx(), EditCommand::Select(i));
+        }
+        if let Some((index, u)) = action.drag_keyframe {
+            self.edit(ui.ctx(), EditCommand::Retime { index, u, live: true });
+        }
+        if action.drag_keyframe_end {
+            self.edit(ui.ctx(), EditCommand::EndGesture);
         }
         ui.add_space(2.0);
     }
@@ -455,7 +630,7 @@ impl SinewApp {
                 ));
                 ui.end_row();
                 ui.label("keyframes");
-                ui.label(format!("{}", self.keyframes.len()));
+                ui.label(format!("{}", self.editor.keyframes().len()));
                 ui.end_row();
                 ui.label("samples n_s");
                 ui.label(format!("{}", problem.n_samples));
@@ -469,8 +644,9 @@ impl SinewApp {
         ui.heading("Feasibility repair");
         ui.horizontal(|ui| {
             let running = self.worker.is_some();
+            let busy = running || self.solver.running();
             if ui
-                .add_enabled(!running, egui::Button::new(RichText::new("Repair").strong()))
+                .add_enabled(!busy, egui::Button::new(RichText::new("Repair").strong()))
                 .on_hover_text("Drive max K to ε with the minimax SQP (paper §7), live (ctrl+R)")
                 .clicked()
             {
@@ -484,15 +660,12 @@ impl SinewApp {
                 self.cancel_repair();
             }
             if ui
-                .add_enabled(!running && self.version != 0, egui::Button::new("Reset"))
+                .add_enabled(!busy && self.version != 0, egui::Button::new("Reset"))
                 .on_hover_text("Back to the project's motion")
                 .clicked()
             {
-                self.motion = self.state.original.clone();
-                self.version += 1;
-                self.outcome = None;
                 self.progress = None;
-                self.set_status("Back to the project's motion.", false);
+                self.edit(ui.ctx(), EditCommand::Reset(self.state.original.clone()));
             }
         });
         let progress_line = match (&self.progress, &self.worker) {
@@ -536,6 +709,8 @@ impl SinewApp {
                 o.iterations, o.wall_seconds, o.termination
             ));
         }
+
+        self.solver_and_group_sections(ui);
 
         ui.add_space(10.0);
         ui.heading("At the playhead");
@@ -720,6 +895,7 @@ impl SinewApp {
             Color32::from_rgba_unmultiplied(24, 26, 30, 190),
         );
         let head = match (&self.worker, &self.progress) {
+            _ if self.solver.running() => self.solver.headline().unwrap_or_default(),
             (Some(_), Some(p)) => format!("repairing · iteration {} · max K {:.3e}", p.iteration, p.max_k),
             (Some(_), None) => "repairing…".to_string(),
             _ => match &self.outcome {
@@ -738,6 +914,135 @@ impl SinewApp {
     }
 }
 
+/// The hooks of the Optimize / Fatigue section ([`super::solver_panel`]), the muscle-group panel
+/// ([`super::muscle_groups`]) and the plots ([`super::plots`]).
+impl SinewApp {
+    fn solver_action(&mut self, ctx: &egui::Context, action: SolverAction) {
+        let started = match action {
+            SolverAction::Cancel => {
+                if self.solver.cancel() {
+                    self.set_status("Cancelling: the solver stops at its next check.", false);
+                }
+                return;
+            }
+            _ if self.worker.is_some() => Err("the repair runs: wait for it or cancel it".to_string()),
+            SolverAction::Optimize => self.solver.start_optimize(&self.state, &self.motion, ctx),
+            SolverAction::Fatigue => self.solver.start_fatigue(&self.state, &self.motion, ctx),
+        };
+        match started {
+            Ok(()) => self.set_status("Solving: every iterate is shown as it arrives.", false),
+            Err(e) => self.set_status(e, true),
+        }
+    }
+
+    fn poll_solver(&mut self) {
+        for update in self.solver.poll() {
+            match update {
+                SolverUpdate::Show(x) => {
+                    self.apply_motion_vector(&x);
+                }
+                SolverUpdate::Finished { motion, status, error } => {
+                    self.frame_log.report("solver finished");
+                    if let Some(m) = motion
+                        && !self.apply_motion_vector(&m.to_vector())
+                    {
+                        self.set_status(
+                            "The solver returned a motion of another shape; kept the last iterate.",
+                            true,
+                        );
+                        continue;
+                    }
+                    self.set_status(status, error);
+                }
+            }
+        }
+    }
+
+    /// Replaces the session by `state` (the same project with other strength edits): the force
+    /// evaluator restarts for its problem; the displayed motion stays.
+    fn swap_edited_state(&mut self, state: AppState, ctx: &egui::Context) {
+        self.phases = support_phases(&state.problem);
+        self.builder = SceneBuilder::new(&state.problem);
+        self.state = state;
+        self.forces = None;
+        self.requested = None;
+        self.initial_max_k = None;
+        self.version += 1;
+        match ForceEvaluator::start(Arc::clone(&self.state.problem), ctx.clone()) {
+            Ok(e) => self.evaluator = Some(e),
+            Err(e) => {
+                self.evaluator = None;
+                self.set_status(e, true);
+            }
+        }
+    }
+
+    fn apply_group_edits(&mut self, ctx: &egui::Context) {
+        let before = self.forces.as_ref().map(|f| f.max_k());
+        match self.groups.edited_state(&self.state) {
+            Ok((state, edits)) => {
+                let n = edits.len();
+                self.swap_edited_state(state, ctx);
+                self.groups.mark_applied(edits);
+                self.groups.max_k_before = before;
+                self.set_status(
+                    format!("Rebuilt the problem with {n} muscle-group edit(s); evaluating K per sample."),
+                    false,
+                );
+            }
+            Err(e) => self.set_status(format!("Cannot apply the muscle edits: {e}"), true),
+        }
+    }
+
+    fn solver_and_group_sections(&mut self, ui: &mut egui::Ui) {
+        let eps = self.state.settings.epsilon;
+        ui.add_space(10.0);
+        ui.heading("Optimize · Fatigue");
+        if let Some(action) = self.solver.show(ui, self.worker.is_some(), eps) {
+            self.solver_action(ui.ctx(), action);
+        }
+        ui.add_space(10.0);
+        egui::CollapsingHeader::new(RichText::new("Muscle groups").heading())
+            .id_salt("sinew-muscle-groups")
+            .default_open(false)
+            .show(ui, |ui| {
+                let idle = self.worker.is_none() && !self.solver.running();
+                let now = self
+                    .forces
+                    .as_ref()
+                    .filter(|f| f.version == self.version)
+                    .map(|f| f.max_k());
+                if self.groups.show(ui, idle, now) {
+                    self.apply_group_edits(ui.ctx());
+                }
+            });
+    }
+
+    fn plot_area(&mut self, ui: &mut egui::Ui) {
+        let open = self.plots.open;
+        let panel = egui::Panel::bottom("sinew-plots").resizable(open);
+        let panel = if open {
+            panel.default_size(plots::DEFAULT_HEIGHT).min_size(120.0)
+        } else {
+            panel
+        };
+        panel.show(ui, |ui| {
+            self.plots.header(ui);
+            if self.plots.open {
+                let view = PlotView {
+                    forces: self.forces.as_ref(),
+                    epsilon: self.state.settings.epsilon,
+                    time: self.time,
+                    model: &self.state.problem.body.model,
+                    phases: &self.phases,
+                    fatigue: self.solver.repetitions_done(),
+                };
+                self.plots.show(ui, &view);
+            }
+        });
+    }
+}
+
 /// What the tests look at.
 #[cfg(test)]
 impl SinewApp {
@@ -747,8 +1052,28 @@ impl SinewApp {
     }
 
     /// Keyframe times as fractions of t_f.
-    pub fn keyframes(&self) -> &[f64] {
-        &self.keyframes
+    pub fn keyframes(&self) -> Vec<f64> {
+        self.editor.times()
+    }
+
+    /// The keyframe editor (its keyframes, selection and history).
+    pub fn editor(&self) -> &KeyframeEditor {
+        &self.editor
+    }
+
+    /// The keyframe editor, to change its settings.
+    pub fn editor_mut(&mut self) -> &mut KeyframeEditor {
+        &mut self.editor
+    }
+
+    /// The project as edited (keyframes and spline kept in step with the display).
+    pub fn project(&self) -> &Project {
+        &self.state.project
+    }
+
+    /// Applies an edit command as the UI does.
+    pub fn command(&mut self, ctx: &egui::Context, command: EditCommand) {
+        self.edit(ctx, command);
     }
 
     /// The displayed motion.
@@ -795,6 +1120,42 @@ impl SinewApp {
     pub fn status(&self) -> (&str, bool) {
         (&self.status.0, self.status.1)
     }
+
+    /// The Optimize / Fatigue section.
+    pub fn solver_panel(&self) -> &SolverPanel {
+        &self.solver
+    }
+
+    /// The Optimize / Fatigue section, to change its settings.
+    pub fn solver_panel_mut(&mut self) -> &mut SolverPanel {
+        &mut self.solver
+    }
+
+    /// The muscle-group panel, to change its settings.
+    pub fn muscle_groups_mut(&mut self) -> &mut MuscleGroupPanel {
+        &mut self.groups
+    }
+
+    /// The session (its project, where it came from, its problem and settings).
+    pub fn state(&self) -> &AppState {
+        &self.state
+    }
+
+    /// The force pass shown.
+    pub fn forces(&self) -> Option<&MotionForces> {
+        self.forces.as_ref()
+    }
+
+    /// The file side.
+    pub fn files(&self) -> &FileSession {
+        &self.files
+    }
+
+    /// Changes the displayed motion as an edit would (a new version).
+    pub fn edit_motion(&mut self, edit: impl FnOnce(&mut SplineMotion)) {
+        edit(&mut self.motion);
+        self.version += 1;
+    }
 }
 
 impl eframe::App for SinewApp {
@@ -806,6 +1167,8 @@ impl eframe::App for SinewApp {
         if let Some(w) = &self.worker {
             w.cancel();
         }
+        self.solver.cancel();
+        self.files.on_exit();
         self.frame_log.report("at exit");
     }
 }
