@@ -112,7 +112,7 @@ fn the_kick_repairs_to_epsilon() {
     assert!(final_k <= eps, "{r}");
     assert!(r["initial_max_k"].as_f64().unwrap() > 100.0 * eps);
     let per_sample = r["per_sample_k"].as_array().unwrap();
-    assert_eq!(per_sample.len(), 19);
+    assert_eq!(per_sample.len(), 20);
     assert!(per_sample.iter().all(|k| k.as_f64().unwrap() <= eps));
     assert!(r["iterations"].as_u64().unwrap() >= 1);
     // The written project holds the repaired motion and the report; re-evaluated through the
@@ -120,7 +120,7 @@ fn the_kick_repairs_to_epsilon() {
     let project = Project::load(&out).unwrap();
     let stored = project.results.clone().unwrap();
     assert!(stored.feasible && stored.final_max_k == final_k);
-    assert_eq!(project.solver.n_samples, 19);
+    assert_eq!(project.solver.n_samples, 20, "the --samples override is written");
     assert_eq!(project.spline.t_f, r["t_f"].as_f64().unwrap());
     assert!(project.planted.is_some());
     let k = max_k_of(&out);

@@ -30,9 +30,9 @@ pub mod history;
 pub mod keyframe_editor;
 pub mod keyframe_set;
 pub mod muscle_groups;
-pub mod plots;
 pub mod native_dialog;
 pub mod path_entry;
+pub mod plots;
 pub mod project_file;
 pub mod recent_files;
 pub mod renderer;
@@ -48,9 +48,9 @@ mod tests;
 #[cfg(test)]
 mod tests_edit;
 #[cfg(test)]
-mod tests_panels;
-#[cfg(test)]
 mod tests_files;
+#[cfg(test)]
+mod tests_panels;
 
 use std::time::Instant;
 

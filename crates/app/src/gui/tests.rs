@@ -85,7 +85,7 @@ fn opens_on_the_kick_and_repairs_it_live() {
         step_until(&mut harness, Duration::from_secs(60), |a| a.forces_version() == Some(0)),
         "no muscle forces for the project's motion"
     );
-    harness.get_by_label_contains("of 20: K =");
+    harness.get_by_label_contains("of 19: K =");
 
     let start = Instant::now();
     harness.get_by_label("Repair").click();

@@ -2,7 +2,7 @@
 //! (effort) after a repair runs on the worker, lowers J and stays within ε; Cancel stops a
 //! Fatigue run; removing a muscle group rebuilds the problem and K per sample becomes the
 //! library's K of the edited problem; the plotted series are the library's K and forces. The
-//! kick is solved at 10 samples here (the project's 20 in the app) to keep the tests short.
+//! kick is solved at 10 samples here (the project's 19 in the app) to keep the tests short.
 
 use std::time::{Duration, Instant};
 
