@@ -122,7 +122,7 @@ fn optimize_effort_after_a_repair_lowers_the_objective_within_epsilon() {
     }
     harness.step();
     let start = Instant::now();
-    harness.get_by_label("Optimize").click();
+    harness.get_by_label("Optimize").click_accesskit();
     harness.step();
     assert!(
         harness.state().app().solver_panel().running(),
@@ -199,7 +199,7 @@ fn cancel_stops_a_fatigue_run() {
         panel.max_iterations = 3;
     }
     harness.step();
-    harness.get_by_label("Fatigue ×20").click();
+    harness.get_by_label("Fatigue ×20").click_accesskit();
     harness.step();
     assert!(
         harness.state().app().solver_panel().running(),
@@ -216,7 +216,7 @@ fn cancel_stops_a_fatigue_run() {
     assert_eq!(it.repetition.map(|r| r.1), Some(20));
     harness.get_by_label_contains("repetition 1/20");
     let cancelled_at = Instant::now();
-    harness.get_by_label("Cancel solver").click();
+    harness.get_by_label("Cancel solver").click_accesskit();
     assert!(
         step_until(&mut harness, Duration::from_secs(120), |a| !a.solver_panel().running()),
         "Cancel did not stop the fatigue run"
