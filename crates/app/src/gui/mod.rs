@@ -44,6 +44,8 @@ pub mod timeline;
 pub mod worker;
 
 #[cfg(test)]
+mod test_harness;
+#[cfg(test)]
 mod tests;
 #[cfg(test)]
 mod tests_edit;

@@ -9,63 +9,19 @@ use eframe::egui_wgpu;
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 
-use super::app::{AppState, SinewApp};
+use super::app::AppState;
+use super::test_harness::{Host, harness_with, step_until};
 
 /// Size of the test window (points).
 const SIZE: egui::Vec2 = egui::vec2(1100.0, 700.0);
 
-/// The app is built in the harness's first pass, with the harness's context.
-struct Host {
-    pending: Option<(AppState, Option<egui_wgpu::RenderState>)>,
-    app: Option<SinewApp>,
-}
-
-impl Host {
-    fn app(&self) -> &SinewApp {
-        self.app.as_ref().expect("the app is built in the first pass")
-    }
-
-    fn app_mut(&mut self) -> &mut SinewApp {
-        self.app.as_mut().expect("the app is built in the first pass")
-    }
-}
-
 fn harness(render_state: Option<egui_wgpu::RenderState>) -> Harness<'static, Host> {
-    let state = AppState::kick().expect("the built-in kick loads");
-    let host = Host {
-        pending: Some((state, render_state.clone())),
-        app: None,
-    };
-    let mut builder = Harness::builder().with_size(SIZE);
-    if let Some(rs) = render_state {
-        builder = builder.renderer(egui_kittest::wgpu::WgpuTestRenderer::from_render_state(rs));
-    }
-    builder.build_ui_state(
-        |ui, host: &mut Host| {
-            if host.app.is_none()
-                && let Some((state, rs)) = host.pending.take()
-            {
-                host.app = Some(SinewApp::new(ui.ctx(), state, rs.as_ref(), Instant::now()));
-            }
-            if let Some(app) = &mut host.app {
-                app.show(ui);
-            }
-        },
-        host,
+    harness_with(
+        AppState::kick().expect("the built-in kick loads"),
+        SIZE,
+        render_state,
+        |_| {},
     )
-}
-
-/// Steps the harness until `done` holds or `timeout` passes; returns whether it held.
-fn step_until(harness: &mut Harness<'_, Host>, timeout: Duration, mut done: impl FnMut(&SinewApp) -> bool) -> bool {
-    let start = Instant::now();
-    while start.elapsed() < timeout {
-        harness.step();
-        if done(harness.state().app()) {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    false
 }
 
 #[test]

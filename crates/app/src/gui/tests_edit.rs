@@ -14,25 +14,10 @@ use sinew_optim::motion::Keyframe;
 use super::app::{AppState, SinewApp};
 use super::keyframe_editor::EditCommand;
 use super::keyframe_set::{MIN_GAP, pose_at, refit};
+use super::test_harness::{Host, harness_with, step_until};
 
 /// Size of the test window (points).
 const SIZE: egui::Vec2 = egui::vec2(1200.0, 760.0);
-
-/// The app is built in the harness's first pass, with the harness's context.
-struct Host {
-    pending: Option<(AppState, Option<egui_wgpu::RenderState>)>,
-    app: Option<SinewApp>,
-}
-
-impl Host {
-    fn app(&self) -> &SinewApp {
-        self.app.as_ref().expect("the app is built in the first pass")
-    }
-
-    fn app_mut(&mut self) -> &mut SinewApp {
-        self.app.as_mut().expect("the app is built in the first pass")
-    }
-}
 
 /// The kick, with `adjust` applied to its state, and "Repair while editing" set to `live_repair`.
 fn harness(adjust: impl FnOnce(&mut AppState), live_repair: bool) -> Harness<'static, Host> {
@@ -47,27 +32,7 @@ fn harness_on(
 ) -> Harness<'static, Host> {
     let mut state = AppState::kick().expect("the built-in kick loads");
     adjust(&mut state);
-    let host = Host {
-        pending: Some((state, render_state.clone())),
-        app: None,
-    };
-    let mut builder = Harness::builder().with_size(SIZE);
-    if let Some(rs) = render_state {
-        builder = builder.renderer(egui_kittest::wgpu::WgpuTestRenderer::from_render_state(rs));
-    }
-    let mut harness = builder.build_ui_state(
-        |ui, host: &mut Host| {
-            if host.app.is_none()
-                && let Some((state, rs)) = host.pending.take()
-            {
-                host.app = Some(SinewApp::new(ui.ctx(), state, rs.as_ref(), Instant::now()));
-            }
-            if let Some(app) = &mut host.app {
-                app.show(ui);
-            }
-        },
-        host,
-    );
+    let mut harness = harness_with(state, SIZE, render_state, |_| {});
     harness.step();
     harness
         .state_mut()
@@ -76,19 +41,6 @@ fn harness_on(
         .set_repair_while_editing(live_repair);
     harness.run_steps(2);
     harness
-}
-
-/// Steps the harness until `done` holds or `timeout` passes; returns whether it held.
-fn step_until(harness: &mut Harness<'_, Host>, timeout: Duration, mut done: impl FnMut(&SinewApp) -> bool) -> bool {
-    let start = Instant::now();
-    while start.elapsed() < timeout {
-        harness.step();
-        if done(harness.state().app()) {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    false
 }
 
 /// The keyframes and the motion, for bit-for-bit comparisons.

@@ -12,64 +12,22 @@ use egui_kittest::kittest::{NodeT, Queryable};
 use sinew_optim::motion::SplineMotion;
 use sinew_optim::project::Project;
 
-use super::app::{AppState, SinewApp};
+use super::app::AppState;
 use super::app_dirs::AppDirs;
+use super::test_harness::{Host, harness_with, step_until};
 
 const SIZE: egui::Vec2 = egui::vec2(1100.0, 700.0);
 
-/// The app is built in the harness's first pass (with its context), attached to `dirs`.
-struct Host {
-    pending: Option<(AppState, Option<(AppDirs, Duration)>)>,
-    app: Option<SinewApp>,
-}
-
-impl Host {
-    fn app(&self) -> &SinewApp {
-        self.app.as_ref().expect("built in the first pass")
-    }
-
-    fn app_mut(&mut self) -> &mut SinewApp {
-        self.app.as_mut().expect("built in the first pass")
-    }
-}
-
 /// The kick, with the user's directories in `dirs` (autosave every `interval`), or detached.
 fn harness(dirs: Option<(AppDirs, Duration)>) -> Harness<'static, Host> {
-    let host = Host {
-        pending: Some((AppState::kick().expect("the built-in kick"), dirs)),
-        app: None,
-    };
-    let mut h = Harness::builder().with_size(SIZE).build_ui_state(
-        |ui, host: &mut Host| {
-            if host.app.is_none()
-                && let Some((state, dirs)) = host.pending.take()
-            {
-                let mut app = SinewApp::new(ui.ctx(), state, None, Instant::now());
-                if let Some((dirs, interval)) = dirs {
-                    app.files_mut().attach(dirs, interval, false);
-                }
-                host.app = Some(app);
-            }
-            if let Some(app) = &mut host.app {
-                app.show(ui);
-            }
-        },
-        host,
-    );
+    let state = AppState::kick().expect("the built-in kick");
+    let mut h = harness_with(state, SIZE, None, move |app| {
+        if let Some((dirs, interval)) = dirs {
+            app.files_mut().attach(dirs, interval, false);
+        }
+    });
     h.step();
     h
-}
-
-fn step_until(h: &mut Harness<'_, Host>, timeout: Duration, mut done: impl FnMut(&SinewApp) -> bool) -> bool {
-    let start = Instant::now();
-    while start.elapsed() < timeout {
-        h.step();
-        if done(h.state().app()) {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    false
 }
 
 /// Steps until the file job that was just asked for has finished.

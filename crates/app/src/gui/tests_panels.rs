@@ -14,9 +14,10 @@ use sinew_optim::objective::Objective;
 use sinew_optim::project::{MuscleEditSpec, Project};
 use sinew_optim::sample::SampleWorkspace;
 
-use super::app::{AppState, KICK_PROJECT, KICK_SOURCE, SinewApp};
+use super::app::{AppState, KICK_PROJECT, KICK_SOURCE};
 use super::plots::{K_FLOOR, fatigue_series, force_share_series, k_log_series, k_series, zmp_series};
 use super::solver_jobs::{JobResult, ObjectiveChoice, evaluate_k};
+use super::test_harness::{Host, harness_with, step_until};
 
 /// Samples of the tests' kick.
 const SAMPLES: usize = 10;
@@ -31,50 +32,8 @@ fn kick_state() -> AppState {
     AppState::new(project, model, KICK_SOURCE.into()).expect("the kick's problem")
 }
 
-struct Host {
-    pending: Option<AppState>,
-    app: Option<SinewApp>,
-}
-
-impl Host {
-    fn app(&self) -> &SinewApp {
-        self.app.as_ref().expect("the app is built in the first pass")
-    }
-    fn app_mut(&mut self) -> &mut SinewApp {
-        self.app.as_mut().expect("the app is built in the first pass")
-    }
-}
-
 fn harness() -> Harness<'static, Host> {
-    let host = Host {
-        pending: Some(kick_state()),
-        app: None,
-    };
-    Harness::builder().with_size(egui::vec2(1200.0, 900.0)).build_ui_state(
-        |ui, host: &mut Host| {
-            if host.app.is_none()
-                && let Some(state) = host.pending.take()
-            {
-                host.app = Some(SinewApp::new(ui.ctx(), state, None, Instant::now()));
-            }
-            if let Some(app) = &mut host.app {
-                app.show(ui);
-            }
-        },
-        host,
-    )
-}
-
-fn step_until(harness: &mut Harness<'_, Host>, timeout: Duration, mut done: impl FnMut(&SinewApp) -> bool) -> bool {
-    let start = Instant::now();
-    while start.elapsed() < timeout {
-        harness.step();
-        if done(harness.state().app()) {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    false
+    harness_with(kick_state(), egui::vec2(1200.0, 900.0), None, |_| {})
 }
 
 /// Waits for the force pass of the displayed motion.
