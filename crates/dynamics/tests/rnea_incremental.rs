@@ -6,56 +6,15 @@
 
 #[path = "support/humanoid.rs"]
 mod humanoid;
+#[path = "support/states.rs"]
+mod states;
 
-use sinew_core::default_model::default_model;
-use sinew_core::osim::load_osim;
 use sinew_dynamics::aba::aba;
 use sinew_dynamics::crba::crba;
 use sinew_dynamics::forward_kinematics::forward_kinematics_positions;
 use sinew_dynamics::spatial::Motion;
 use sinew_dynamics::{DynamicsData, ExternalForce, MultibodyModel, rnea, rnea_incremental};
-
-struct Lcg(u64);
-impl Lcg {
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        lo + (hi - lo) * ((self.0 >> 11) as f64 / (1u64 << 53) as f64)
-    }
-    fn index(&mut self, n: usize) -> usize {
-        (self.uniform(0.0, n as f64) as usize).min(n - 1)
-    }
-}
-
-fn trees() -> Vec<(&'static str, MultibodyModel)> {
-    let subject01 =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/opensim/subject01_simbody.osim");
-    vec![
-        ("default model", MultibodyModel::from_model(&default_model()).unwrap()),
-        (
-            "subject01",
-            MultibodyModel::from_model(&load_osim(&subject01).unwrap()).unwrap(),
-        ),
-        ("humanoid", humanoid::build_humanoid()),
-    ]
-}
-
-fn random_state(tree: &MultibodyModel, rng: &mut Lcg) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-    let mut q: Vec<f64> = (0..tree.nq).map(|_| rng.uniform(-1.2, 1.2)).collect();
-    for b in &tree.bodies {
-        if let sinew_dynamics::JointKind::FreeFlyer = b.joint {
-            let n: f64 = (3..7).map(|k| q[b.idx_q + k] * q[b.idx_q + k]).sum::<f64>().sqrt();
-            for k in 3..7 {
-                q[b.idx_q + k] /= n;
-            }
-        }
-    }
-    let v = (0..tree.nv).map(|_| rng.uniform(-2.0, 2.0)).collect();
-    let a = (0..tree.nv).map(|_| rng.uniform(-5.0, 5.0)).collect();
-    (q, v, a)
-}
+use states::{Lcg, random_state, trees};
 
 fn bits(m: &[Motion]) -> Vec<u64> {
     m.iter().flat_map(|x| x.to_array()).map(f64::to_bits).collect()
@@ -122,7 +81,7 @@ fn one_coordinate_changes_give_the_full_result_bit_for_bit() {
         assert_same(&tree, &mut data, &q, &v, &a, &format!("{name}, back"));
         let (mut q2, mut v2, a2) = (q.clone(), v.clone(), a.clone());
         for _ in 0..3 {
-            let c = rng.index(tree.nv);
+            let c = (rng.uniform(0.0, tree.nv as f64) as usize).min(tree.nv - 1);
             v2[c] = rng.uniform(-2.0, 2.0);
         }
         let last = tree.bodies.last().unwrap();
