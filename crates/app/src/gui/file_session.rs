@@ -1,6 +1,6 @@
 //! The desktop app's file handling: the document's file and whether it has unsaved changes,
 //! Open / Save / Save As / Import / Export (menu, ctrl+O, ctrl+S, ctrl+shift+S, files dropped
-//! onto the window), the dialogs (native through the desktop portal, or the app's own path
+//! onto the window), the dialogs (the desktop's zenity or kdialog, or the app's own path
 //! window), the recent files, autosave and the recovery offer at start.
 //!
 //! The UI thread never waits on a file: opening, importing, exporting and native dialogs run as
@@ -274,16 +274,21 @@ impl FileSession {
                 match result {
                     Ok(Some(path)) => self.requests.push(Request::Path(purpose, path)),
                     Ok(None) if elapsed < NO_DIALOG_BELOW => {
-                        // Nothing was shown: no portal here. The app's own window from now on.
+                        // Nothing was shown: no dialog here. The app's own window from now on.
                         self.native = false;
                         self.entry = Some(PathEntry::new(purpose, &self.start_path(purpose)));
                         events.push(FileEvent::Status(
-                            "No native file dialog here (no desktop portal answered): type the path.".into(),
+                            "No native file dialog showed here: type the path.".into(),
                             false,
                         ));
                     }
                     Ok(None) => {}
-                    Err(e) => events.push(FileEvent::Status(format!("File dialog: {e}"), true)),
+                    Err(e) => {
+                        // The dialog program failed: the app's own window from now on.
+                        self.native = false;
+                        self.entry = Some(PathEntry::new(purpose, &self.start_path(purpose)));
+                        events.push(FileEvent::Status(format!("File dialog: {e}; type the path."), true));
+                    }
                 }
             }
         }
@@ -345,7 +350,7 @@ impl FileSession {
                     self.job = Some(Job::Pick(
                         purpose,
                         FileJob::spawn(format!("{}…", purpose.title()), ctx, move || {
-                            Ok(native_dialog::pick(purpose, &dir, name.as_deref()))
+                            native_dialog::pick(purpose, &dir, name.as_deref())
                         }),
                     ));
                 } else {

@@ -1,6 +1,6 @@
-//! The app's own file window, for when no native dialog can be shown (no desktop portal, e.g.
-//! under Xvfb): a path typed or pasted, the recent files to pick from, and the files of the
-//! path's directory that fit the command.
+//! The app's own file window, for when no native dialog can be shown (no zenity or kdialog,
+//! no display, or `SINEW_FILE_DIALOG=builtin`): a path typed or pasted, the recent files to
+//! pick from, and the files of the path's directory that fit the command.
 
 use std::path::{Path, PathBuf};
 
