@@ -60,6 +60,17 @@ enum Request {
     Path(Purpose, PathBuf),
 }
 
+/// Where closing the window stands.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Closing {
+    /// Not asked to close.
+    No,
+    /// Asked to close with unsaved changes: the question is shown, the close held back.
+    Asking,
+    /// The user chose to close (saved, or discarding the changes): let the next close through.
+    Allowed,
+}
+
 /// A running file job.
 enum Job {
     Load(FileJob<Loaded>, Option<PathBuf>),
@@ -78,6 +89,7 @@ pub struct FileSession {
     job: Option<Job>,
     entry: Option<PathEntry>,
     confirm: Option<Request>,
+    closing: Closing,
     native: bool,
     requests: Vec<Request>,
 }
@@ -96,6 +108,7 @@ impl FileSession {
             job: None,
             entry: None,
             confirm: None,
+            closing: Closing::No,
             native: false,
             requests: Vec::new(),
         }
@@ -180,6 +193,7 @@ impl FileSession {
     /// for, autosave and the file windows. Returns what the app must do.
     pub fn frame(&mut self, ctx: &egui::Context, doc: &Document<'_>) -> Vec<FileEvent> {
         let mut events = Vec::new();
+        self.hold_close(ctx, doc);
         self.read_input(ctx, &mut events);
         self.poll_job(&mut events);
         let requests = std::mem::take(&mut self.requests);
@@ -188,10 +202,87 @@ impl FileSession {
         }
         self.autosave(doc, &mut events);
         self.windows(ctx, doc, &mut events);
+        self.close_window(ctx, doc, &mut events);
         if self.job.is_some() {
             ctx.request_repaint_after(Duration::from_millis(100));
         }
         events
+    }
+
+    /// A close of the window with unsaved changes is held back and the user asked first.
+    fn hold_close(&mut self, ctx: &egui::Context, doc: &Document<'_>) {
+        if !ctx.input(|i| i.viewport().close_requested()) || self.closing == Closing::Allowed {
+            return;
+        }
+        if self.modified(doc.motion) {
+            ctx.send_viewport_cmd(egui::ViewportCommand::CancelClose);
+            self.closing = Closing::Asking;
+        }
+    }
+
+    /// The question asked before a close would lose unsaved changes.
+    fn close_window(&mut self, ctx: &egui::Context, doc: &Document<'_>, events: &mut Vec<FileEvent>) {
+        if self.closing != Closing::Asking {
+            return;
+        }
+        #[derive(PartialEq)]
+        enum Answer {
+            Save,
+            SaveAs,
+            Discard,
+            Cancel,
+        }
+        let mut answer = None;
+        let named = self.path.clone();
+        egui::Window::new("Close with unsaved changes?")
+            .collapsible(false)
+            .resizable(false)
+            .anchor(egui::Align2::CENTER_CENTER, egui::Vec2::ZERO)
+            .show(ctx, |ui| {
+                ui.label(match &named {
+                    Some(p) => format!("The displayed motion has changes not saved to {}.", p.display()),
+                    None => "The displayed motion has never been saved.".to_string(),
+                });
+                ui.horizontal(|ui| {
+                    if named.is_some() {
+                        if ui.button("Save and close").clicked() {
+                            answer = Some(Answer::Save);
+                        }
+                    } else if ui.button("Save as…").clicked() {
+                        answer = Some(Answer::SaveAs);
+                    }
+                    if ui.button("Close without saving").clicked() {
+                        answer = Some(Answer::Discard);
+                    }
+                    if ui.button("Cancel").clicked() {
+                        answer = Some(Answer::Cancel);
+                    }
+                });
+            });
+        match answer {
+            Some(Answer::Save) => {
+                if let Some(p) = named {
+                    self.save_to(&p, doc, events);
+                }
+                if self.modified(doc.motion) {
+                    // Not saved (the status bar says why): the window stays open.
+                    self.closing = Closing::No;
+                } else {
+                    self.closing = Closing::Allowed;
+                    ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+                }
+            }
+            Some(Answer::SaveAs) => {
+                self.closing = Closing::No;
+                self.requests.push(Request::Choose(Purpose::SaveAs));
+            }
+            Some(Answer::Discard) => {
+                self.closing = Closing::Allowed;
+                ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+            }
+            Some(Answer::Cancel) => self.closing = Closing::No,
+            None => {}
+        }
     }
 
     fn read_input(&mut self, ctx: &egui::Context, events: &mut Vec<FileEvent>) {
@@ -579,6 +670,11 @@ impl FileSession {
     /// Whether a recovery is offered.
     pub fn recovery_offered(&self) -> bool {
         self.offer.is_some()
+    }
+
+    /// Whether the question before closing with unsaved changes is shown.
+    pub fn asking_to_close(&self) -> bool {
+        self.closing == Closing::Asking
     }
 
     /// Whether a file job runs.

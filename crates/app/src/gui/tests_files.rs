@@ -364,3 +364,91 @@ fn dropped_motion_files_import_and_exports_write_the_displayed_motion() {
         "every frame as the reference"
     );
 }
+
+/// Asks the window to close, as the window manager's close button does, and runs a frame.
+fn request_close(h: &mut Harness<'_, Host>) {
+    h.input_mut()
+        .viewports
+        .entry(egui::ViewportId::ROOT)
+        .or_default()
+        .events
+        .push(egui::ViewportEvent::Close);
+    h.step();
+}
+
+/// Whether the last frame sent `command` to the window.
+fn sent(h: &Harness<'_, Host>, command: &egui::ViewportCommand) -> bool {
+    h.output()
+        .viewport_output
+        .get(&egui::ViewportId::ROOT)
+        .is_some_and(|v| v.commands.contains(command))
+}
+
+#[test]
+fn closing_with_unsaved_changes_asks_first() {
+    let dir = TempDir::new("close");
+    let mut h = harness(None);
+    // Nothing unsaved: the close goes through, nothing asked.
+    request_close(&mut h);
+    assert!(!sent(&h, &egui::ViewportCommand::CancelClose));
+    assert!(!h.state().app().files().asking_to_close());
+
+    // A never-saved edit: the close is held back and the question asked; Cancel keeps the window.
+    h.state_mut().app_mut().edit_motion(|m| m.t_f *= 0.9);
+    request_close(&mut h);
+    assert!(sent(&h, &egui::ViewportCommand::CancelClose));
+    h.step();
+    assert!(h.state().app().files().asking_to_close());
+    h.get_by_label("The displayed motion has never been saved.");
+    h.get_by_label("Save as…");
+    h.query_all_by_label("Cancel")
+        .find(|n| !n.accesskit_node().is_disabled())
+        .expect("the question's Cancel")
+        .click();
+    h.run_steps(2);
+    assert!(!h.state().app().files().asking_to_close());
+    assert!(h.query_by_label("Close without saving").is_none());
+
+    // Saved to a file, then edited again: "Save and close" writes the edit and closes.
+    let path = dir.join("closing.sinew.json");
+    h.state_mut().app_mut().files_mut().request_save_as(&path);
+    h.run_steps(2);
+    h.state_mut().app_mut().edit_motion(|m| m.t_f *= 0.9);
+    let edited = h.state().app().motion().clone();
+    request_close(&mut h);
+    assert!(sent(&h, &egui::ViewportCommand::CancelClose));
+    h.step();
+    h.get_by_label("Save and close").click();
+    h.step();
+    assert!(sent(&h, &egui::ViewportCommand::Close), "closes after saving");
+    let saved = Project::load(&path).expect("the saved file");
+    assert!(
+        same_bits(&saved.motion().expect("its motion"), &edited),
+        "the edit was saved"
+    );
+    assert!(!h.state().app().files().modified(h.state().app().motion()));
+
+    // A new window on that file, an unsaved edit: "Close without saving" closes, the close that
+    // follows is let through, and the file keeps what was saved.
+    let mut h = harness(None);
+    h.state_mut().app_mut().files_mut().request_open(&path);
+    finish_job(&mut h);
+    h.state_mut().app_mut().edit_motion(|m| m.t_f *= 0.9);
+    request_close(&mut h);
+    assert!(sent(&h, &egui::ViewportCommand::CancelClose));
+    h.step();
+    h.get_by_label_contains("changes not saved to");
+    h.get_by_label("Close without saving").click();
+    h.step();
+    assert!(sent(&h, &egui::ViewportCommand::Close));
+    request_close(&mut h);
+    assert!(
+        !sent(&h, &egui::ViewportCommand::CancelClose),
+        "the chosen close is not held back"
+    );
+    let on_disk = Project::load(&path).expect("the saved file");
+    assert!(
+        same_bits(&on_disk.motion().expect("its motion"), &edited),
+        "the discarded edit was not saved"
+    );
+}
