@@ -112,7 +112,8 @@ fn the_kick_repairs_to_epsilon() {
     assert!(final_k <= eps, "{r}");
     assert!(r["initial_max_k"].as_f64().unwrap() > 100.0 * eps);
     let per_sample = r["per_sample_k"].as_array().unwrap();
-    assert_eq!(per_sample.len(), 20);
+    // 20 asked for, 22 used: rounded up so that the samples fall on the knots of the 3-span splines.
+    assert_eq!(per_sample.len(), 22);
     assert!(per_sample.iter().all(|k| k.as_f64().unwrap() <= eps));
     assert!(r["iterations"].as_u64().unwrap() >= 1);
     // The written project holds the repaired motion and the report; re-evaluated through the

@@ -38,6 +38,22 @@ impl CubicBasis {
         Ok(Self { m, knots })
     }
 
+    /// Number of knot spans (polynomial pieces), m − 3.
+    pub fn spans(&self) -> usize {
+        self.m - 3
+    }
+
+    /// The smallest uniform sample count `n ≥ at_least` (and ≥ 2) whose samples `u = i/(n−1)`
+    /// include every inner knot: n − 1 a multiple of the span count. θ̈ of a cubic B-spline is
+    /// piecewise linear in u with its kinks at the knots, and joint torques are affine in θ̈ at
+    /// a given θ, θ̇; so the torques, the ZMP and K tend to peak at knots, and samples that miss
+    /// a knot can call a motion feasible whose K rises far above ε between them.
+    pub fn knot_aligned_samples(&self, at_least: usize) -> usize {
+        let spans = self.spans();
+        let intervals = at_least.max(2) - 1;
+        intervals.div_ceil(spans) * spans + 1
+    }
+
     /// Number of control points.
     pub fn len(&self) -> usize {
         self.m
@@ -148,6 +164,24 @@ impl BasisAt {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn knot_aligned_sample_counts_put_a_sample_on_every_knot() {
+        for m in 4..12 {
+            let b = CubicBasis::new(m).unwrap();
+            for want in 0..80 {
+                let n = b.knot_aligned_samples(want);
+                assert!(n >= want.max(2) && n < want.max(2) + b.spans(), "m {m}: {want} → {n}");
+                let hit = |knot: f64| (0..n).any(|i| ((i as f64 / (n - 1) as f64) - knot).abs() < 1e-12);
+                assert!(
+                    b.knots[4..4 + b.spans() - 1].iter().all(|&k| hit(k)),
+                    "m {m}: {want} → {n}"
+                );
+            }
+        }
+        let b = CubicBasis::new(6).unwrap();
+        assert_eq!((b.knot_aligned_samples(19), b.knot_aligned_samples(20)), (19, 22));
+    }
 
     #[test]
     fn partition_of_unity_and_clamped_ends() {

@@ -67,13 +67,15 @@ pub const DEFAULT_T_F_RANGE: [f64; 2] = [0.3, 3.0];
 /// linear with its kinks at the knots, so that is where the ZMP and the torques peak between
 /// samples: with 20 samples the knot at 1/3 fell between two, and the repaired kick's ZMP left
 /// the sole there (K ≈ 20 at 2× and 4× denser sampling, all 20 samples ≤ ε); with 19 the
-/// repaired kick stays ≤ ε at 2× and 4× denser samples too.
+/// repaired kick stays ≤ ε at 2× and 4× denser samples too. Any project's n_s is rounded up
+/// the same way ([`Project::sample_count`]).
 pub const KICK_SAMPLES: usize = 19;
-/// n_s of the shipped stand-up: 20 samples 75 ms apart over its 1.5 s, for a repair of seconds
-/// (as [`KICK_SAMPLES`]).
-pub const STANDUP_SAMPLES: usize = 20;
-/// n_s of the shipped gait: 20 samples 33 ms apart over its 0.63 s half cycle.
-pub const GAIT_SAMPLES: usize = 20;
+/// n_s of the shipped stand-up: 19 samples 83 ms apart over its 1.5 s, for a repair of seconds,
+/// on the knots of its 3-span splines (as [`KICK_SAMPLES`]).
+pub const STANDUP_SAMPLES: usize = 19;
+/// n_s of the shipped gait: 21 samples 32 ms apart over its 0.63 s half cycle, on the knots of
+/// its 5-span splines (8 control points).
+pub const GAIT_SAMPLES: usize = 21;
 /// Relative slack on `solver.t_f_range` when checking `spline.t_f`.
 const T_F_TOLERANCE: f64 = 1e-9;
 /// The largest n_s a project may ask for.
@@ -1066,6 +1068,16 @@ impl Project {
         }
     }
 
+    /// The n_s K is evaluated at: `solver.n_samples` rounded up to the next count whose uniform
+    /// samples include every knot of the spline ([`CubicBasis::knot_aligned_samples`]), e.g. 20
+    /// → 22 with 6 control points. (The paper samples uniformly and is silent on knots; between
+    /// samples that miss a knot a repaired motion's K could rise far above ε.)
+    pub fn sample_count(&self) -> usize {
+        CubicBasis::new(self.spline.control_points)
+            .map(|b| b.knot_aligned_samples(self.solver.n_samples))
+            .unwrap_or(self.solver.n_samples)
+    }
+
     /// The feasibility problem on `model` (with the strength edits; the planted feet as stored,
     /// or where the spline has them) and the motion to start from.
     pub fn to_problem(&self, model: Model) -> Result<(FeasibilityProblem, SplineMotion), String> {
@@ -1077,14 +1089,8 @@ impl Project {
         let motion = self.motion()?;
         let body = BodySetup::new(model, edits)?;
         let [lo, hi] = self.solver.t_f_range;
-        let mut problem = FeasibilityProblem::new(
-            body,
-            dofs,
-            &motion,
-            self.contact.clone(),
-            self.solver.n_samples,
-            (lo, hi),
-        )?;
+        let mut problem =
+            FeasibilityProblem::new(body, dofs, &motion, self.contact.clone(), self.sample_count(), (lo, hi))?;
         if let Some(planted) = &self.planted {
             let vecs = |v: &Vec<[f64; 3]>| v.iter().map(|p| DVec3::from_array(*p)).collect();
             problem.planted = planted

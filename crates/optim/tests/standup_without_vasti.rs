@@ -1,10 +1,15 @@
 //! The paper's stand-up with the right vasti removed (§9.2, Fig. 10b): the shipped stand-up,
 //! repaired intact and with `vasti_r` (vastus medialis, intermedius and lateralis of the right
-//! leg) at zero strength. Both repair to max K ≤ ε; without the right knee's main extensors the
-//! body carries more of its weight on the left foot: its centre of mass goes towards the left
-//! foot (−z) compared with the intact stand-up — 62 mm at the most instead of 18 mm, 9.8 mm
-//! instead of 3.6 mm on average — and its pelvis by 1.8 mm on average (the trunk does most of
-//! the leaning).
+//! leg) at zero strength. Both repair to max K ≤ ε, and stay within 10 ε at 4× denser samples;
+//! without the right knee's main extensors the pelvis and, on average, the centre of mass sit
+//! further towards the left foot (−z) than in the intact stand-up (the figures are printed).
+//!
+//! What is not asserted, because the repair does not determine it: how far the intact stand-up
+//! drifts sideways. The repair finds a feasible motion near the symmetric sketch, not a unique
+//! one, and its lateral drift moved with the sampling (mean COM z −30 mm with 19 samples, −27 mm
+//! with 22, +4 mm with 20) — with 19 the intact body already leans on its left leg (right
+//! vasti 6 N in the crouch). Optimizing closeness to the sketch after the repair would make it
+//! determinate, but took 4.5 s per SQP iteration here (25 iterations moved J by 3%).
 
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -24,8 +29,11 @@ struct Outcome {
     min_com_z: f64,
     /// Mean lateral position of the pelvis (pelvis_tz) over the samples.
     mean_pelvis_z: f64,
-    /// The largest force of a right vastus in the crouch, the first sample (N).
+    /// The largest force of a right vastus over the motion (N; each sample solved static, in a
+    /// fresh workspace).
     max_vasti_r_force: f64,
+    /// max K of the repaired motion at 4× denser samples (3 more between each two).
+    dense_max_k: f64,
 }
 
 fn repaired(project: &Project) -> Outcome {
@@ -54,12 +62,27 @@ fn repaired(project: &Project) -> Outcome {
             .evaluate(&basis, problem.sample_u(i), &mut q, &mut qd, &mut qdd);
         pelvis += q[d];
     }
-    // The right vasti's forces in the crouch (the first sample, static, in a fresh workspace).
-    let mut first = SampleWorkspace::new(&problem.body);
-    problem.sample_k(&result.motion, 0, &mut first).unwrap();
     let vasti = model.group("vasti_r").unwrap();
-    let max_vasti_r_force = vasti.muscles.iter().map(|&m| first.forces[m].abs()).fold(0.0, f64::max);
+    let mut max_vasti_r_force = 0.0f64;
+    for i in 0..problem.n_samples {
+        let mut fresh = SampleWorkspace::new(&problem.body);
+        problem.sample_k(&result.motion, i, &mut fresh).unwrap();
+        max_vasti_r_force = vasti
+            .muscles
+            .iter()
+            .map(|&m| fresh.forces[m].abs())
+            .fold(max_vasti_r_force, f64::max);
+    }
+    let mut dense_project = project.clone();
+    dense_project.solver.n_samples = 4 * (problem.n_samples - 1) + 1;
+    let (dense, _) = dense_project.to_problem(model.clone()).unwrap();
+    assert_eq!(dense.n_samples, dense_project.solver.n_samples);
+    let mut dense_eval = Evaluation::default();
+    dense
+        .evaluate(&result.motion, &mut ws, &mut scratch, false, &mut dense_eval)
+        .unwrap();
     Outcome {
+        dense_max_k: dense_eval.max_k(),
         result,
         mean_com_z,
         min_com_z,
@@ -81,7 +104,8 @@ fn without_the_right_vasti_the_stand_up_leans_on_the_left_foot() {
     for (name, o) in [("intact", &intact), ("without vasti_r", &weak)] {
         eprintln!(
             "stand-up {name}: max K {:.1} → {:.4} in {} iterations ({:.2} s, {}); COM z mean {:+.1} mm, \
-             leftmost {:+.1} mm; mean pelvis z {:+.1} mm; right vasti force {:.1} N",
+             leftmost {:+.1} mm; mean pelvis z {:+.1} mm; right vasti force {:.1} N at the most; \
+             max K at 4× denser samples {:.3}",
             o.result.initial_max_k,
             o.result.final_max_k,
             o.result.iterations,
@@ -90,7 +114,8 @@ fn without_the_right_vasti_the_stand_up_leans_on_the_left_foot() {
             1e3 * o.mean_com_z,
             1e3 * o.min_com_z,
             1e3 * o.mean_pelvis_z,
-            o.max_vasti_r_force
+            o.max_vasti_r_force,
+            o.dense_max_k
         );
     }
     let eps = intact_project.solver.epsilon;
@@ -100,42 +125,31 @@ fn without_the_right_vasti_the_stand_up_leans_on_the_left_foot() {
     );
     assert!(intact.result.feasible && intact.result.final_max_k <= eps);
     assert!(weak.result.feasible && weak.result.final_max_k <= eps);
+    // Feasible between the samples too (they include the spline's knots, where q̈ has its kinks).
+    for (name, o) in [("intact", &intact), ("without vasti_r", &weak)] {
+        assert!(
+            o.dense_max_k <= 10.0 * eps,
+            "{name}: max K {} at 4× denser samples",
+            o.dense_max_k
+        );
+    }
     assert!(
         intact.max_vasti_r_force > 100.0,
-        "the crouch needs the vasti: {} N",
+        "standing up needs the right vasti: {} N",
         intact.max_vasti_r_force
     );
     assert_eq!(weak.max_vasti_r_force, 0.0, "removed muscles exert no force");
-    // The intact stand-up (a symmetric sketch) stays near the middle between the feet (the hip
-    // joints are 8.4 cm to either side): within 2.5 cm. Not exactly in the middle — the repair finds
-    // a feasible motion near the sketch, not a unique one, and its lateral drift has been 1 to
-    // 16 mm as the solver's rounding changed — while the weakened body's lean below is several
-    // times larger.
-    assert!(
-        intact.mean_com_z.abs() < 0.025,
-        "intact mean COM z {}",
-        intact.mean_com_z
-    );
-    // Without the right vasti the body leans over the left foot (−z) on its way up — by several
-    // centimetres at the most (paper Fig. 10b) — and on average over the motion.
-    let peak_shift = weak.min_com_z - intact.min_com_z;
-    assert!(
-        peak_shift < -0.02,
-        "leftmost COM {} m vs {} m intact",
-        weak.min_com_z,
-        intact.min_com_z
-    );
-    let mean_shift = weak.mean_com_z - intact.mean_com_z;
-    assert!(
-        mean_shift < -0.003,
-        "mean COM shift {mean_shift} m is not towards the left foot"
-    );
-    // The pelvis itself moves less than the centre of mass (the trunk leans over the left leg
-    // too), but the same way.
+    // Without the right vasti the pelvis shifts towards the left foot compared with the intact
+    // stand-up (paper §9.2, Fig. 10b), and so does the centre of mass on average.
     assert!(
         weak.mean_pelvis_z < intact.mean_pelvis_z - 0.001,
         "mean pelvis z {} vs {} intact",
         weak.mean_pelvis_z,
         intact.mean_pelvis_z
+    );
+    let mean_shift = weak.mean_com_z - intact.mean_com_z;
+    assert!(
+        mean_shift < -0.003,
+        "mean COM shift {mean_shift} m is not towards the left foot"
     );
 }

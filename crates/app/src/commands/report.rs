@@ -96,7 +96,7 @@ pub fn run(args: ReportArgs) -> Result<(), String> {
     let result = (|| -> Result<Vec<Entry>, String> {
         steps.start(&format!(
             "evaluating K at {} samples of {}",
-            project.solver.n_samples,
+            project.sample_count(),
             args.project.display()
         ));
         let report = evaluation::evaluate(&project, &model).map_err(|e| format!("{}: {e}", args.project.display()))?;
