@@ -10,7 +10,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::quasi_newton::BlockBfgs;
-use crate::step_qp::StepQp;
+use crate::step_qp::{StepQp, failed_on_hessian};
 use argmin::core::{Error as ArgminError, IterState, KV, Problem, Solver, State, TerminationReason, TerminationStatus};
 
 /// A constrained problem: an objective and the constraint functions Kᵢ.
@@ -47,6 +47,9 @@ pub struct ConstrainedSqp {
     cancel: Arc<AtomicBool>,
     penalty: f64,
     trust: f64,
+    initial_trust: f64,
+    /// Whether H was restarted from the identity since the last accepted step.
+    restarted: bool,
     hessian: BlockBfgs,
     j: f64,
     gj: Vec<f64>,
@@ -68,6 +71,8 @@ impl ConstrainedSqp {
             cancel,
             penalty,
             trust,
+            initial_trust: trust,
+            restarted: false,
             hessian: BlockBfgs::new(0, None),
             j: 0.0,
             gj: Vec::new(),
@@ -180,7 +185,7 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
         let eps = op.epsilon();
         let x = state.take_param().ok_or_else(|| ArgminError::msg("no x"))?;
         let merit = self.merit(self.j, &self.k, eps);
-        let step = solve_step(
+        let mut step = solve_step(
             &self.hessian,
             &self.gj,
             &self.k,
@@ -191,8 +196,23 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
             eps,
             self.penalty,
             self.trust,
-        )
-        .map_err(ArgminError::msg)?;
+        );
+        if step.as_ref().is_err_and(|e| failed_on_hessian(e)) {
+            self.hessian.reset();
+            step = solve_step(
+                &self.hessian,
+                &self.gj,
+                &self.k,
+                &self.g,
+                &x,
+                op.lower(),
+                op.upper(),
+                eps,
+                self.penalty,
+                self.trust,
+            );
+        }
+        let step = step.map_err(ArgminError::msg)?;
         let max_mu = step.multipliers.iter().copied().fold(0.0, f64::max);
         if max_mu > 0.5 * self.penalty {
             self.penalty = 2.0 * max_mu.max(self.penalty);
@@ -218,12 +238,21 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
         let Some(x_new) = accepted else {
             self.trust *= 0.25;
             if self.trust < 1e-6 {
-                self.stop = Some(TerminationReason::SolverExit(
-                    "line search failed at the smallest trust region".into(),
-                ));
+                if self.restarted {
+                    self.stop = Some(TerminationReason::SolverExit(
+                        "line search failed at the smallest trust region".into(),
+                    ));
+                } else {
+                    // Restart the quasi-Newton model from H = I with the first trust region
+                    // once before giving up (as the minimax SQP does).
+                    self.hessian.reset();
+                    self.trust = self.initial_trust;
+                    self.restarted = true;
+                }
             }
             return Ok((state.param(x).cost(merit), None));
         };
+        self.restarted = false;
         let j_new = op
             .evaluate(&x_new, true, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g)
             .map_err(ArgminError::msg)?;

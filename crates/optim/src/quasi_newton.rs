@@ -63,6 +63,14 @@ impl BlockBfgs {
         }
     }
 
+    /// Restarts every block from the identity (H₀ = I), e.g. when rounding has cost H its
+    /// positive definiteness.
+    pub fn reset(&mut self) {
+        for m in &mut self.matrices {
+            m.fill_with_identity();
+        }
+    }
+
     /// Updates every block with its parts of the step `s` and the gradient change `y`.
     pub fn update(&mut self, s: &[f64], y: &[f64]) {
         for (members, h) in self.blocks.iter().zip(self.matrices.iter_mut()) {
@@ -134,6 +142,15 @@ mod tests {
         // Negative curvature: damped, still positive definite.
         damped_bfgs(&mut h, &[1.0, 0.0, 0.0], &[-1.0, 0.0, 0.0]);
         assert!(h.clone().cholesky().is_some());
+    }
+
+    #[test]
+    fn reset_restarts_every_block_from_the_identity() {
+        let mut b = BlockBfgs::new(3, Some(vec![vec![0, 2], vec![1]]));
+        b.update(&[0.1, 0.2, -0.1], &[0.4, 0.1, -0.5]);
+        assert_ne!(b.dense(), DMatrix::identity(3, 3));
+        b.reset();
+        assert_eq!(b.dense(), DMatrix::identity(3, 3));
     }
 
     #[test]

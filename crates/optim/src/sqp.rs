@@ -19,7 +19,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::quasi_newton::BlockBfgs;
-use crate::step_qp::StepQp;
+use crate::step_qp::{StepQp, failed_on_hessian};
 use argmin::core::{Error as ArgminError, IterState, KV, Problem, Solver, State, TerminationReason, TerminationStatus};
 
 /// A problem the minimax SQP can solve.
@@ -91,6 +91,8 @@ pub struct MinimaxSqp {
     k_trial: Vec<f64>,
     g_trial: Vec<Vec<f64>>,
     trust: f64,
+    /// Whether H was restarted from the identity since the last accepted step.
+    restarted: bool,
     stop: Option<TerminationReason>,
     /// Φ after each accepted iteration (the last `stall_iterations + 1`).
     history: std::collections::VecDeque<f64>,
@@ -109,6 +111,7 @@ impl MinimaxSqp {
             k_trial: Vec::new(),
             g_trial: Vec::new(),
             trust,
+            restarted: false,
             stop: None,
             history: std::collections::VecDeque::new(),
         }
@@ -207,8 +210,12 @@ impl<O: MinimaxProblem> Solver<O, SqpState> for MinimaxSqp {
         let op = problem.problem.as_mut().ok_or_else(|| ArgminError::msg("no problem"))?;
         let x = state.take_param().ok_or_else(|| ArgminError::msg("no x"))?;
         let phi = max_of(&self.k);
-        let step = solve_step_scaled(&self.hessian, &self.k, &self.g, &x, op.lower(), op.upper(), self.trust)
-            .map_err(ArgminError::msg)?;
+        let mut step = solve_step_scaled(&self.hessian, &self.k, &self.g, &x, op.lower(), op.upper(), self.trust);
+        if step.as_ref().is_err_and(|e| failed_on_hessian(e)) {
+            self.hessian.reset();
+            step = solve_step_scaled(&self.hessian, &self.k, &self.g, &x, op.lower(), op.upper(), self.trust);
+        }
+        let step = step.map_err(ArgminError::msg)?;
         let predicted = step.gamma - phi;
         if predicted > -1e-14 * phi.abs().max(1e-300) {
             self.stop = Some(TerminationReason::SolverConverged);
@@ -231,13 +238,23 @@ impl<O: MinimaxProblem> Solver<O, SqpState> for MinimaxSqp {
         let Some(x_new) = accepted else {
             self.trust *= 0.25;
             if self.trust < self.settings.min_trust_region {
-                self.stop = Some(TerminationReason::SolverExit(
-                    "line search failed at the smallest trust region".into(),
-                ));
+                if self.restarted {
+                    self.stop = Some(TerminationReason::SolverExit(
+                        "line search failed at the smallest trust region".into(),
+                    ));
+                } else {
+                    // The quasi-Newton model may be what failed (BFGS built up along a path
+                    // that no longer describes K here): restart it from H = I with the first
+                    // trust region once before giving up.
+                    self.hessian.reset();
+                    self.trust = self.settings.trust_region;
+                    self.restarted = true;
+                }
             }
             let kv = argmin::kv!("alpha" => 0.0; "trust_region" => self.trust;);
             return Ok((state.param(x).cost(phi), Some(kv)));
         };
+        self.restarted = false;
         op.evaluate(&x_new, true, &mut self.k_trial, &mut self.g_trial)
             .map_err(ArgminError::msg)?;
         let phi_new = max_of(&self.k_trial);

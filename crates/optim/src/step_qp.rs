@@ -43,6 +43,18 @@ pub struct StepQp<'a> {
     pub trust: f64,
 }
 
+/// The error of a step QP whose quasi-Newton matrix has lost positive definiteness to rounding
+/// (Powell's damping keeps it positive definite in exact arithmetic only).
+pub const HESSIAN_NOT_POSITIVE_DEFINITE: &str = "the quasi-Newton matrix is not positive definite";
+/// The error of a step QP whose quasi-Newton matrix is numerically singular.
+pub const HESSIAN_SINGULAR: &str = "the quasi-Newton matrix is singular";
+
+/// Whether a step QP failed on its quasi-Newton matrix (not on the problem): the SQPs then
+/// restart the approximation from H = I and solve again.
+pub fn failed_on_hessian(error: &str) -> bool {
+    error == HESSIAN_NOT_POSITIVE_DEFINITE || error == HESSIAN_SINGULAR
+}
+
 /// A step QP's solution.
 #[derive(Clone, Debug)]
 pub struct StepSolution {
@@ -74,16 +86,12 @@ impl StepQp<'_> {
         if self.rhs.len() != ns || self.lower.len() != n || self.upper.len() != n {
             return Err("step QP: inconsistent sizes".into());
         }
-        let chol = self
-            .hessian
-            .dense()
-            .cholesky()
-            .ok_or("the quasi-Newton matrix is not positive definite")?;
+        let chol = self.hessian.dense().cholesky().ok_or(HESSIAN_NOT_POSITIVE_DEFINITE)?;
         let l = chol.l();
         // L⁻¹; (L⁻ᵀ)_jk = (L⁻¹)_kj, so d_j = Σ_k (L⁻¹)_kj e_k and |d_j| ≤ Δ ‖column j of L⁻¹‖₁.
         let mut inv = DMatrix::identity(n, n);
         if !l.solve_lower_triangular_mut(&mut inv) {
-            return Err("the quasi-Newton matrix is singular".into());
+            return Err(HESSIAN_SINGULAR.into());
         }
         // Sample rows in e: L⁻¹gᵢ; the linear term likewise.
         let mut rows_e = DMatrix::zeros(n, ns);
@@ -94,13 +102,13 @@ impl StepQp<'_> {
             rows_e.column_mut(i).copy_from_slice(gi);
         }
         if !l.solve_lower_triangular_mut(&mut rows_e) {
-            return Err("the quasi-Newton matrix is singular".into());
+            return Err(HESSIAN_SINGULAR.into());
         }
         let mut linear_e = DVector::zeros(n);
         if !self.linear.is_empty() {
             linear_e.copy_from_slice(self.linear);
             if !l.solve_lower_triangular_mut(&mut linear_e) {
-                return Err("the quasi-Newton matrix is singular".into());
+                return Err(HESSIAN_SINGULAR.into());
             }
         }
         // (j, sign, room): sign·d_j ≤ room.

@@ -3,11 +3,11 @@
 //! gluteus medius parts of the right, stance, leg) at zero strength.
 //!
 //! What is true with this sketch and the repair as they are: neither reaches ε (the intact
-//! half cycle stops at max K ≈ 17 N²·m² with its 21 samples, mostly the stance foot's
-//! planted-foot term, with the ZMP on the sole's edge at several samples — see
+//! half cycle ends its 200 iterations at max K ≈ 15.9 N²·m² with its 21 samples, mostly the
+//! stance foot's planted-foot term, with the ZMP on the sole's edge at several samples — see
 //! assets/motions/README.md); without the stance leg's gluteus medius the best max K is larger
-//! (29.5 against 17.0), the ZMP leaves the sole further (6.3 mm against 4.1 mm at the worst
-//! sample) and the effort (eq 35) is larger (6.51 against 6.12). The test asserts the first: the weakened gait is reported infeasible,
+//! (26.1 against 15.9), the ZMP leaves the sole further (5.9 mm against 3.8 mm at the worst
+//! sample) and the effort (eq 35) is larger (6.67 against 5.56). The test asserts the first: the weakened gait is reported infeasible,
 //! with a larger best max K than the intact one.
 
 use std::sync::Arc;

@@ -37,7 +37,8 @@ pub struct ReportArgs {
     pub groups: Option<Vec<String>>,
     /// A `sinew fatigue` report (JSON) to draw over its repetitions as fatigue.png: from each
     /// object of its `repetitions` array, whichever it has of `peak_height` (m), `max_k`,
-    /// `objective` and `lowest_fn` ({group: lowest f^N}); other keys are ignored.
+    /// `objective` and `group_fatigue` (each group's lowest f^N; the six most fatigued are
+    /// drawn); other keys are ignored.
     #[arg(long, value_name = "REPORT.json")]
     pub fatigue: Option<PathBuf>,
 }

@@ -9,11 +9,14 @@
 //!   array), one object per repetition;
 //! - per repetition: `repetition` (its number; else its 1-based position), `peak_height` (or
 //!   `peak_height_m`, `peak_ankle_height`), `max_k` (or `final_max_k`), `objective` (or
-//!   `final_objective`), and the lowest f^N per group under `lowest_fn` (or
-//!   `lowest_normalized_force`, `min_fn`): either an object `{group: value}` or an array of
-//!   objects `{"group" (or "name"): …, "value" (or "lowest_fn", "fn"): …}`.
+//!   `final_objective`), and the lowest f^N per group under `group_fatigue` (what `sinew
+//!   fatigue` writes; or `lowest_fn`, `lowest_normalized_force`, `min_fn`): either an object
+//!   `{group: value}` or an array of objects `{"group" (or "name"): …, "lowest" (or "value",
+//!   "lowest_fn", "fn"): …}`.
 //!
-//! A report none of whose repetitions has one of these series is an error naming the file.
+//! Of many groups the figure draws the [`MAX_GROUPS`] most fatigued (lowest f^N at any
+//! repetition). A report none of whose repetitions has one of these series is an error naming
+//! the file.
 
 use std::path::Path;
 
@@ -34,7 +37,9 @@ pub const MAX_K_KEYS: [&str; 2] = ["max_k", "final_max_k"];
 /// Keys of the objective.
 pub const OBJECTIVE_KEYS: [&str; 2] = ["objective", "final_objective"];
 /// Keys of the lowest f^N per group.
-pub const LOWEST_FN_KEYS: [&str; 3] = ["lowest_fn", "lowest_normalized_force", "min_fn"];
+pub const LOWEST_FN_KEYS: [&str; 4] = ["group_fatigue", "lowest_fn", "lowest_normalized_force", "min_fn"];
+/// The most groups drawn (the most fatigued ones).
+pub const MAX_GROUPS: usize = 6;
 /// Width (px).
 pub const WIDTH: u32 = 1200;
 /// One series' panel height (px).
@@ -56,8 +61,11 @@ pub struct FatigueSeries {
     pub max_k: Series,
     /// The objective.
     pub objective: Series,
-    /// The lowest f^N of each group, in the order the groups first appear.
+    /// The lowest f^N of the most fatigued groups ([`MAX_GROUPS`] at most), the most fatigued
+    /// first; with fewer groups, all in the order they first appear.
     pub lowest_fn: Vec<(String, Series)>,
+    /// How many groups the report has.
+    pub groups: usize,
 }
 
 impl FatigueSeries {
@@ -97,7 +105,7 @@ fn lowest_fn(object: &serde_json::Map<String, Value>) -> Vec<(String, f64)> {
             .filter_map(|item| {
                 let item = item.as_object()?;
                 let group = ["group", "name"].iter().find_map(|k| item.get(*k)?.as_str())?;
-                let v = number(item, &["value", "lowest_fn", "fn"])?;
+                let v = number(item, &["lowest", "value", "lowest_fn", "fn"])?;
                 Some((group.to_string(), v))
             })
             .collect(),
@@ -143,6 +151,12 @@ pub fn parse(text: &str, source: &str) -> Result<FatigueSeries, String> {
                 None => out.lowest_fn.push((group, vec![(n, v)])),
             }
         }
+    }
+    out.groups = out.lowest_fn.len();
+    if out.groups > MAX_GROUPS {
+        let lowest = |s: &Series| s.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+        out.lowest_fn.sort_by(|a, b| lowest(&a.1).total_cmp(&lowest(&b.1)));
+        out.lowest_fn.truncate(MAX_GROUPS);
     }
     if out.panels() == 0 {
         return Err(format!(
@@ -241,17 +255,30 @@ pub fn write(path: &Path, series: &FatigueSeries) -> Result<(), String> {
         if !series.lowest_fn.is_empty()
             && let Some(area) = next.next()
         {
-            let hi = series
-                .lowest_fn
-                .iter()
-                .flat_map(|(_, s)| s.iter().map(|p| p.1))
-                .fold(1.0f64, f64::max);
+            // From the lowest value to fresh (1), so that a few per cent of fatigue shows.
+            let (lo, hi) = padded_range(
+                series
+                    .lowest_fn
+                    .iter()
+                    .flat_map(|(_, s)| s.iter().map(|p| p.1))
+                    .chain([1.0]),
+                1e-3,
+            );
+            let caption = if series.groups > series.lowest_fn.len() {
+                format!(
+                    "lowest f^N of the {} most fatigued of {} groups (1 = fresh)",
+                    series.lowest_fn.len(),
+                    series.groups
+                )
+            } else {
+                "lowest f^N per group (1 = fresh)".to_string()
+            };
             let mut chart = ChartBuilder::on(area)
-                .caption("lowest f^N per group (1 = fresh)", (FONT, CAPTION_SIZE + 2))
+                .caption(caption, (FONT, CAPTION_SIZE + 2))
                 .margin(12)
                 .x_label_area_size(40)
                 .y_label_area_size(80)
-                .build_cartesian_2d(x_range.clone(), 0.0..hi * 1.05)
+                .build_cartesian_2d(x_range.clone(), lo.max(0.0)..hi)
                 .map_err(plot_error)?;
             chart
                 .configure_mesh()
@@ -317,6 +344,31 @@ mod tests {
         );
         assert_eq!(s.lowest_fn[1], ("vasti_r".to_string(), vec![(1.0, 0.9), (2.0, 0.8)]));
         assert_eq!(s.panels(), 3);
+    }
+
+    #[test]
+    fn reads_what_sinew_fatigue_writes_and_keeps_the_most_fatigued_groups() {
+        let groups = |values: &[f64]| {
+            let items: Vec<String> = values
+                .iter()
+                .enumerate()
+                .map(|(g, v)| format!(r#"{{"group": "g{g}", "lowest": {v}, "muscle": "m{g}"}}"#))
+                .collect();
+            format!("[{}]", items.join(","))
+        };
+        let a = groups(&[1.0, 0.99, 1.0, 0.97, 0.995, 1.0, 0.98, 0.999]);
+        let b = groups(&[1.0, 0.98, 1.0, 0.95, 0.99, 1.0, 0.97, 0.998]);
+        let text = format!(
+            r#"{{"command": "fatigue", "repetitions": [
+                {{"repetition": 1, "peak_height": 0.82, "group_fatigue": {a}, "lowest_fatigue": 0.97}},
+                {{"repetition": 2, "peak_height": 0.81, "group_fatigue": {b}, "lowest_fatigue": 0.95}}
+            ]}}"#
+        );
+        let s = parse(&text, "report.json").expect("parse");
+        assert_eq!(s.groups, 8);
+        let names: Vec<&str> = s.lowest_fn.iter().map(|(g, _)| g.as_str()).collect();
+        assert_eq!(names, ["g3", "g6", "g1", "g4", "g7", "g0"]);
+        assert_eq!(s.lowest_fn[0].1, vec![(1.0, 0.97), (2.0, 0.95)]);
     }
 
     #[test]
