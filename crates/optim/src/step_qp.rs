@@ -124,18 +124,27 @@ impl StepQp<'_> {
                 bound_rows.push((j, -1.0, room_down));
             }
         }
+        // With t ≥ 0, a sample row that no step inside the box can reach (bᵢ ≥ Δ‖L⁻¹gᵢ‖₁ ≥
+        // gᵢᵀd − t) is implied by the box and left out: the same QP, a smaller KKT system (most
+        // of the spacetime SQP's ZMP and planted-foot rows are far from their bounds).
+        let posed: Vec<usize> = (0..ns)
+            .filter(|&i| {
+                !self.t_nonnegative || self.rhs[i] < self.trust * rows_e.column(i).iter().map(|v| v.abs()).sum::<f64>()
+            })
+            .collect();
+        let nposed = posed.len();
         let nvar = n + 1;
         let t_row = usize::from(self.t_nonnegative);
-        let box_start = ns + t_row;
+        let box_start = nposed + t_row;
         let bound_start = box_start + 2 * n;
         let n_rows = bound_start + bound_rows.len();
         // Column-major A: for e_k the sample rows, the box rows, then the bound rows.
         let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
         for k in 0..n {
-            for i in 0..ns {
+            for (r, &i) in posed.iter().enumerate() {
                 let v = rows_e[(k, i)];
                 if v != 0.0 {
-                    rowval.push(i);
+                    rowval.push(r);
                     nzval.push(v);
                 }
             }
@@ -152,18 +161,18 @@ impl StepQp<'_> {
             }
             colptr.push(rowval.len());
         }
-        for i in 0..ns {
-            rowval.push(i);
+        for r in 0..nposed {
+            rowval.push(r);
             nzval.push(-1.0);
         }
         if self.t_nonnegative {
-            rowval.push(ns);
+            rowval.push(nposed);
             nzval.push(-1.0);
         }
         colptr.push(rowval.len());
         let a = CscMatrix::new(n_rows, nvar, colptr, rowval, nzval);
         let mut b = Vec::with_capacity(n_rows);
-        b.extend_from_slice(self.rhs);
+        b.extend(posed.iter().map(|&i| self.rhs[i]));
         if self.t_nonnegative {
             b.push(0.0);
         }
@@ -191,10 +200,14 @@ impl StepQp<'_> {
         let d = (0..n)
             .map(|j| d[j].clamp(self.lower[j] - self.x[j], self.upper[j] - self.x[j]))
             .collect();
+        let mut multipliers = vec![0.0; ns];
+        for (r, &i) in posed.iter().enumerate() {
+            multipliers[i] = sol.z[r];
+        }
         Ok(StepSolution {
             d,
             t: sol.x[n],
-            multipliers: sol.z[..ns].to_vec(),
+            multipliers,
         })
     }
 }
@@ -249,6 +262,23 @@ mod tests {
             "{:?}",
             s.d
         );
+    }
+
+    #[test]
+    fn rows_out_of_the_trust_regions_reach_change_nothing() {
+        let h = twice_identity();
+        let active = vec![vec![0.0, 1.0]];
+        let with_far = vec![vec![0.0, 1.0], vec![3.0, -1.0], vec![-2.0, 0.5]];
+        // |gᵀd| ≤ Δ‖L⁻¹g‖₁ = 0.5 (3 + 1)/√2 ≈ 1.41 < 2 for the second row, and ≈ 0.88 < 5 for
+        // the third: neither can bind. The first (d₂ ≤ 0.2) binds.
+        let a = qp(&h, &active, &[0.2], 0.5).solve().unwrap();
+        let b = qp(&h, &with_far, &[0.2, 2.0, 5.0], 0.5).solve().unwrap();
+        for k in 0..2 {
+            assert!((a.d[k] - b.d[k]).abs() < 1e-7, "{:?} vs {:?}", a.d, b.d);
+        }
+        assert!((a.multipliers[0] - b.multipliers[0]).abs() < 1e-6);
+        assert_eq!(&b.multipliers[1..], &[0.0, 0.0]);
+        assert!(a.multipliers[0] > 0.1, "the first row binds: {:?}", a.multipliers);
     }
 
     #[test]
