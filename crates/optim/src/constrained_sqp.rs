@@ -10,7 +10,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::quasi_newton::BlockBfgs;
-use crate::step_qp::{StepQp, failed_on_hessian};
+use crate::step_qp::{StepQp, with_hessian_restart};
 use argmin::core::{Error as ArgminError, IterState, KV, Problem, Solver, State, TerminationReason, TerminationStatus};
 
 /// A constrained problem: an objective and the constraint functions Kᵢ.
@@ -185,22 +185,10 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
         let eps = op.epsilon();
         let x = state.take_param().ok_or_else(|| ArgminError::msg("no x"))?;
         let merit = self.merit(self.j, &self.k, eps);
-        let mut step = solve_step(
-            &self.hessian,
-            &self.gj,
-            &self.k,
-            &self.g,
-            &x,
-            op.lower(),
-            op.upper(),
-            eps,
-            self.penalty,
-            self.trust,
-        );
-        if step.as_ref().is_err_and(|e| failed_on_hessian(e)) {
-            self.hessian.reset();
-            step = solve_step(
-                &self.hessian,
+        let (penalty, trust) = (self.penalty, self.trust);
+        let step = with_hessian_restart(&mut self.hessian, |h| {
+            solve_step(
+                h,
                 &self.gj,
                 &self.k,
                 &self.g,
@@ -208,11 +196,11 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
                 op.lower(),
                 op.upper(),
                 eps,
-                self.penalty,
-                self.trust,
-            );
-        }
-        let step = step.map_err(ArgminError::msg)?;
+                penalty,
+                trust,
+            )
+        })
+        .map_err(ArgminError::msg)?;
         let max_mu = step.multipliers.iter().copied().fold(0.0, f64::max);
         if max_mu > 0.5 * self.penalty {
             self.penalty = 2.0 * max_mu.max(self.penalty);

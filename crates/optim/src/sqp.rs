@@ -19,7 +19,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::quasi_newton::BlockBfgs;
-use crate::step_qp::{StepQp, failed_on_hessian};
+use crate::step_qp::{StepQp, with_hessian_restart};
 use argmin::core::{Error as ArgminError, IterState, KV, Problem, Solver, State, TerminationReason, TerminationStatus};
 
 /// A problem the minimax SQP can solve.
@@ -210,12 +210,11 @@ impl<O: MinimaxProblem> Solver<O, SqpState> for MinimaxSqp {
         let op = problem.problem.as_mut().ok_or_else(|| ArgminError::msg("no problem"))?;
         let x = state.take_param().ok_or_else(|| ArgminError::msg("no x"))?;
         let phi = max_of(&self.k);
-        let mut step = solve_step_scaled(&self.hessian, &self.k, &self.g, &x, op.lower(), op.upper(), self.trust);
-        if step.as_ref().is_err_and(|e| failed_on_hessian(e)) {
-            self.hessian.reset();
-            step = solve_step_scaled(&self.hessian, &self.k, &self.g, &x, op.lower(), op.upper(), self.trust);
-        }
-        let step = step.map_err(ArgminError::msg)?;
+        let trust = self.trust;
+        let step = with_hessian_restart(&mut self.hessian, |h| {
+            solve_step_scaled(h, &self.k, &self.g, &x, op.lower(), op.upper(), trust)
+        })
+        .map_err(ArgminError::msg)?;
         let predicted = step.gamma - phi;
         if predicted > -1e-14 * phi.abs().max(1e-300) {
             self.stop = Some(TerminationReason::SolverConverged);

@@ -49,10 +49,24 @@ pub const HESSIAN_NOT_POSITIVE_DEFINITE: &str = "the quasi-Newton matrix is not 
 /// The error of a step QP whose quasi-Newton matrix is numerically singular.
 pub const HESSIAN_SINGULAR: &str = "the quasi-Newton matrix is singular";
 
-/// Whether a step QP failed on its quasi-Newton matrix (not on the problem): the SQPs then
-/// restart the approximation from H = I and solve again.
-pub fn failed_on_hessian(error: &str) -> bool {
+/// Whether a step QP failed on its quasi-Newton matrix (not on the problem).
+fn failed_on_hessian(error: &str) -> bool {
     error == HESSIAN_NOT_POSITIVE_DEFINITE || error == HESSIAN_SINGULAR
+}
+
+/// Runs `solve` (a step QP) with `hessian`; when it fails on the quasi-Newton matrix, restarts
+/// the approximation from H = I and runs it once more.
+pub fn with_hessian_restart<T>(
+    hessian: &mut BlockBfgs,
+    solve: impl Fn(&BlockBfgs) -> Result<T, String>,
+) -> Result<T, String> {
+    match solve(hessian) {
+        Err(e) if failed_on_hessian(&e) => {
+            hessian.reset();
+            solve(hessian)
+        }
+        result => result,
+    }
 }
 
 /// A step QP's solution.
@@ -262,6 +276,27 @@ mod tests {
             "{:?}",
             s.d
         );
+    }
+
+    #[test]
+    fn a_failure_on_the_hessian_restarts_it_once_and_other_failures_pass_through() {
+        let mut h = twice_identity();
+        let identity = DMatrix::identity(2, 2);
+        let only_at_identity = |h: &BlockBfgs| {
+            if h.dense() == identity {
+                Ok(1)
+            } else {
+                Err(HESSIAN_NOT_POSITIVE_DEFINITE.to_string())
+            }
+        };
+        assert_eq!(with_hessian_restart(&mut h, only_at_identity), Ok(1));
+        assert_eq!(h.dense(), identity, "restarted from H = I");
+        let mut h = twice_identity();
+        let other = with_hessian_restart(&mut h, |_| {
+            Err::<(), _>("the step QP stopped: MaxIterations".to_string())
+        });
+        assert!(other.is_err());
+        assert_ne!(h.dense(), identity, "a failure of the problem keeps H");
     }
 
     #[test]
