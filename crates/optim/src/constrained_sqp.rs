@@ -51,6 +51,8 @@ pub struct ConstrainedSqp {
     /// Whether H was restarted from the identity since the last accepted step.
     restarted: bool,
     hessian: BlockBfgs,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
     j: f64,
     gj: Vec<f64>,
     k: Vec<f64>,
@@ -74,6 +76,8 @@ impl ConstrainedSqp {
             initial_trust: trust,
             restarted: false,
             hessian: BlockBfgs::new(0, None),
+            lower: Vec::new(),
+            upper: Vec::new(),
             j: 0.0,
             gj: Vec::new(),
             k: Vec::new(),
@@ -100,29 +104,29 @@ struct Step {
 }
 
 /// The step QP (t = σ ≥ 0, the ℓ∞ violation, costing the penalty) through [`StepQp`]: in
-/// e = Lᵀd, with the trust region in H's metric.
+/// e = Lᵀd, with the trust region in H's metric. Its rows are `∇Kᵢᵀd − σ ≤ rhsᵢ`: `ε − Kᵢ` for
+/// the SQP step, other values for the second-order correction; the predicted merit change is
+/// measured from `old_violation` (max(0, maxᵢ Kᵢ − ε) at x).
 #[allow(clippy::too_many_arguments)]
 fn solve_step(
     h: &BlockBfgs,
     gj: &[f64],
-    k: &[f64],
+    rhs: &[f64],
+    old_violation: f64,
     g: &[Vec<f64>],
     x: &[f64],
     lower: &[f64],
     upper: &[f64],
-    epsilon: f64,
     penalty: f64,
     trust: f64,
 ) -> Result<Step, String> {
-    // Rows: ∇Kᵢᵀd − σ ≤ ε − Kᵢ; σ ≥ 0.
-    let rhs: Vec<f64> = k.iter().map(|v| epsilon - v).collect();
     let sol = StepQp {
         hessian: h,
         linear: gj,
         t_cost: penalty,
         t_nonnegative: true,
         rows: g,
-        rhs: &rhs,
+        rhs,
         x,
         lower,
         upper,
@@ -131,7 +135,6 @@ fn solve_step(
     .solve()?;
     let sigma = sol.t.max(0.0);
     // Predicted merit change: linearized J change + penalty × (new linearized violation − old).
-    let old_violation = k.iter().copied().fold(0.0f64, |acc, v| acc.max(v - epsilon));
     let lin_j: f64 = gj.iter().zip(&sol.d).map(|(a, b)| a * b).sum();
     let predicted = lin_j + penalty * (sigma - old_violation);
     Ok(Step {
@@ -168,6 +171,8 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
             .map_err(ArgminError::msg)?;
         self.objective = self.j;
         self.hessian = BlockBfgs::new(x.len(), op.hessian_blocks());
+        self.lower = op.lower().to_vec();
+        self.upper = op.upper().to_vec();
         let merit = self.merit(self.j, &self.k, op.epsilon());
         Ok((state.param(x).cost(merit), None))
     }
@@ -186,21 +191,13 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
         let x = state.take_param().ok_or_else(|| ArgminError::msg("no x"))?;
         let merit = self.merit(self.j, &self.k, eps);
         let (penalty, trust) = (self.penalty, self.trust);
-        let step = with_hessian_restart(&mut self.hessian, |h| {
-            solve_step(
-                h,
-                &self.gj,
-                &self.k,
-                &self.g,
-                &x,
-                op.lower(),
-                op.upper(),
-                eps,
-                penalty,
-                trust,
-            )
-        })
-        .map_err(ArgminError::msg)?;
+        let rhs: Vec<f64> = self.k.iter().map(|v| eps - v).collect();
+        let old_violation = self.k.iter().copied().fold(0.0f64, |acc, v| acc.max(v - eps));
+        let (lower, upper) = (&self.lower, &self.upper);
+        let (gj, g) = (&self.gj, &self.g);
+        let solve =
+            |h: &BlockBfgs, rhs: &[f64]| solve_step(h, gj, rhs, old_violation, g, &x, lower, upper, penalty, trust);
+        let step = with_hessian_restart(&mut self.hessian, |h| solve(h, &rhs)).map_err(ArgminError::msg)?;
         let max_mu = step.multipliers.iter().copied().fold(0.0, f64::max);
         if max_mu > 0.5 * self.penalty {
             self.penalty = 2.0 * max_mu.max(self.penalty);
@@ -211,7 +208,8 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
         }
         let mut alpha = 1.0;
         let mut accepted = None;
-        for _ in 0..6 {
+        let mut corrected = false;
+        for attempt in 0..6 {
             let trial: Vec<f64> = x.iter().zip(&step.d).map(|(v, d)| v + alpha * d).collect();
             let j = op
                 .evaluate(&trial, false, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g)
@@ -220,6 +218,32 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
             if m <= merit + 0.1 * alpha * step.predicted {
                 accepted = Some(trial);
                 break;
+            }
+            if attempt == 0 {
+                // Second-order correction (Fletcher; Nocedal & Wright §18.3): the full step was
+                // rejected, typically because the constraints it rode along curve away (the
+                // Maratos effect, which otherwise cuts the steps near the optimum until the
+                // trust region collapses). Solve the step QP again with each row's constant
+                // taken from the trial point, Kᵢ(x + d) − ∇Kᵢᵀd in place of Kᵢ(x), and try
+                // x + d̂ against the first step's predicted decrease.
+                let rhs_soc: Vec<f64> = self
+                    .trial_k
+                    .iter()
+                    .zip(&self.g)
+                    .map(|(kt, gi)| eps - (kt - gi.iter().zip(&step.d).map(|(a, b)| a * b).sum::<f64>()))
+                    .collect();
+                if let Ok(soc) = solve(&self.hessian, &rhs_soc) {
+                    let trial: Vec<f64> = x.iter().zip(&soc.d).map(|(v, d)| v + d).collect();
+                    let j = op
+                        .evaluate(&trial, false, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g)
+                        .map_err(ArgminError::msg)?;
+                    let m = self.merit(j, &self.trial_k, eps);
+                    if m <= merit + 0.1 * step.predicted {
+                        accepted = Some(trial);
+                        corrected = true;
+                        break;
+                    }
+                }
             }
             alpha *= 0.5;
         }
@@ -260,11 +284,11 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
         std::mem::swap(&mut self.gj, &mut self.trial_gj);
         std::mem::swap(&mut self.k, &mut self.trial_k);
         std::mem::swap(&mut self.g, &mut self.trial_g);
-        if alpha == 1.0 {
+        if alpha == 1.0 && !corrected {
             self.trust = (self.trust * 2.0).min(1.0);
         }
         let merit_new = self.merit(self.j, &self.k, eps);
-        let kv = argmin::kv!("objective" => self.j; "alpha" => alpha; "sigma" => step.sigma;);
+        let kv = argmin::kv!("objective" => self.j; "alpha" => alpha; "sigma" => step.sigma; "corrected" => corrected;);
         Ok((state.param(x_new).cost(merit_new), Some(kv)))
     }
 
@@ -335,5 +359,88 @@ mod tests {
         let x = res.state.get_best_param().unwrap();
         let r = 5f64.sqrt();
         assert!((x[0] - 2.0 / r).abs() < 1e-4 && (x[1] - 1.0 / r).abs() < 1e-4, "{x:?}");
+    }
+}
+
+#[cfg(test)]
+mod second_order_correction_tests {
+    use super::*;
+    use argmin::core::Executor;
+    use argmin::core::observers::{Observe, ObserverMode};
+    use std::sync::Mutex;
+
+    /// min −2(a² + b²) − a s.t. a² + b² ≤ 1 (after Nocedal & Wright's Example 15.4, the
+    /// Maratos effect): the optimum is (1, 0) on the circle, with multiplier 2.5 and the
+    /// Lagrangian's Hessian the identity. From a point on the circle the SQP step runs along the
+    /// tangent, off the circle: the ℓ∞ merit rises although the step is a good one.
+    struct Maratos {
+        bounds: (Vec<f64>, Vec<f64>),
+    }
+
+    impl ConstrainedProblem for Maratos {
+        fn n_variables(&self) -> usize {
+            2
+        }
+        fn lower(&self) -> &[f64] {
+            &self.bounds.0
+        }
+        fn upper(&self) -> &[f64] {
+            &self.bounds.1
+        }
+        fn epsilon(&self) -> f64 {
+            1.0
+        }
+        fn evaluate(
+            &mut self,
+            x: &[f64],
+            gradients: bool,
+            gj: &mut Vec<f64>,
+            k: &mut Vec<f64>,
+            g: &mut Vec<Vec<f64>>,
+        ) -> Result<f64, String> {
+            let (a, b) = (x[0], x[1]);
+            k.clear();
+            k.push(a * a + b * b);
+            if gradients {
+                gj.clear();
+                gj.extend([-4.0 * a - 1.0, -4.0 * b]);
+                g.clear();
+                g.push(vec![2.0 * a, 2.0 * b]);
+            }
+            Ok(-2.0 * (a * a + b * b) - a)
+        }
+    }
+
+    /// Counts the accepted steps that were second-order corrections.
+    struct Corrections(Arc<Mutex<usize>>);
+
+    impl Observe<ConstrainedState> for Corrections {
+        fn observe_iter(&mut self, _state: &ConstrainedState, kv: &KV) -> Result<(), ArgminError> {
+            if kv.get("corrected").and_then(|v| v.get_bool()) == Some(true)
+                && let Ok(mut n) = self.0.lock()
+            {
+                *n += 1;
+            }
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn corrected_steps_reach_a_constrained_optimum_along_a_curved_constraint() {
+        let corrections = Arc::new(Mutex::new(0));
+        let solver = ConstrainedSqp::new(1.0, 10.0, Arc::new(AtomicBool::new(false)));
+        let problem = Maratos {
+            bounds: (vec![-3.0; 2], vec![3.0; 2]),
+        };
+        let theta = 1.0f64;
+        let res = Executor::new(problem, solver)
+            .configure(|s| s.param(vec![theta.cos(), theta.sin()]).max_iters(40))
+            .add_observer(Corrections(Arc::clone(&corrections)), ObserverMode::Always)
+            .run()
+            .unwrap();
+        let x = res.state.get_best_param().unwrap();
+        assert!((x[0] - 1.0).abs() < 1e-6 && x[1].abs() < 1e-5, "{x:?}");
+        let n = *corrections.lock().unwrap();
+        assert!(n > 0, "no step needed a second-order correction");
     }
 }

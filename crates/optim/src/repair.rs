@@ -24,6 +24,14 @@ use crate::sqp::{MinimaxProblem, MinimaxSqp, SqpSettings, SqpState};
 /// Default ε (N²·m²): the largest K accepted as feasible — τ_ext and s of about 1 N·m.
 pub const DEFAULT_EPSILON: f64 = 1.0;
 
+/// How far inside ε (relative) the solvers aim: the repair stops at max K ≤ ε(1 − margin) and the
+/// spacetime optimization keeps Kᵢ ≤ ε(1 − margin). Each Kᵢ is the optimum of a QP solved to
+/// Clarabel's tolerance (about 1e-8 relative), so a motion that ends exactly at ε can be judged
+/// feasible by one evaluation and a hair over by another (a fatigue repetition was reported at
+/// max K = 1.00000003 with ε = 1 after its optimizer's check had passed); the verdict is taken
+/// against ε itself.
+pub const SOLVER_MARGIN: f64 = 1e-6;
+
 /// δ as a fraction of ε (see the module's documentation).
 const SQRT_OFFSET: f64 = 0.01;
 
@@ -198,7 +206,7 @@ pub fn repair<F: FnMut(&RepairProgress) + 'static>(
     let (mut k0, mut g0) = (Vec::new(), Vec::new());
     sqp_problem.evaluate(&x0, false, &mut k0, &mut g0)?;
     let initial_max_k = sqp_problem.k_of_value(k0.iter().copied().fold(0.0, f64::max));
-    let target = sqp_problem.value_of_k(settings.epsilon);
+    let target = sqp_problem.value_of_k(settings.epsilon * (1.0 - SOLVER_MARGIN));
     let solver = MinimaxSqp::new(settings.sqp.clone(), cancel);
     let observer = ProgressObserver {
         callback: on_iterate,

@@ -12,6 +12,7 @@ use crate::constrained_sqp::{ConstrainedProblem, ConstrainedSqp, ConstrainedStat
 use crate::feasibility::{Evaluation, FeasibilityProblem, MotionEvaluator};
 use crate::motion::SplineMotion;
 use crate::objective::Objective;
+use crate::repair::SOLVER_MARGIN;
 use crate::sample::{NO_ZMP_DISTANCE, SampleWorkspace};
 
 /// The spacetime problem as the constrained SQP sees it. Each constraint Kᵢ ≤ ε is posed as
@@ -231,7 +232,8 @@ pub fn optimize_with_progress<F: FnMut(&OptimizeProgress) + 'static>(
     let start = Instant::now();
     let mut ws = SampleWorkspace::new(&problem.body);
     let initial_objective = objective.evaluate(problem, motion, &mut ws, None)?;
-    let k_scale = epsilon;
+    // Kᵢ ≤ k_scale is the constraint: a hair inside ε (see `SOLVER_MARGIN`).
+    let k_scale = epsilon * (1.0 - SOLVER_MARGIN);
     let j_scale = initial_objective.abs().max(1e-3);
     let sp = SpacetimeProblem {
         problem,
