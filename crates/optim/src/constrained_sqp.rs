@@ -304,14 +304,28 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
 mod tests {
     use super::*;
     use argmin::core::Executor;
+    use argmin::core::observers::{Observe, ObserverMode};
+    use std::sync::Mutex;
 
-    /// min (a − 2)² + (b − 1)² s.t. a² + b² ≤ 1: the answer is the unit-circle point towards (2, 1).
-    struct Circle {
+    /// min f(a, b) s.t. a² + b² ≤ 1 (K = a² + b², ε = 1), inside the box [−3, 3]².
+    struct Disc {
+        /// f and ∇f.
+        objective: fn(f64, f64) -> (f64, [f64; 2]),
         lower: Vec<f64>,
         upper: Vec<f64>,
     }
 
-    impl ConstrainedProblem for Circle {
+    impl Disc {
+        fn new(objective: fn(f64, f64) -> (f64, [f64; 2])) -> Self {
+            Self {
+                objective,
+                lower: vec![-3.0; 2],
+                upper: vec![3.0; 2],
+            }
+        }
+    }
+
+    impl ConstrainedProblem for Disc {
         fn n_variables(&self) -> usize {
             2
         }
@@ -333,81 +347,16 @@ mod tests {
             g: &mut Vec<Vec<f64>>,
         ) -> Result<f64, String> {
             let (a, b) = (x[0], x[1]);
+            let (f, grad) = (self.objective)(a, b);
             k.clear();
             k.push(a * a + b * b);
             if gradients {
                 gj.clear();
-                gj.extend([2.0 * (a - 2.0), 2.0 * (b - 1.0)]);
+                gj.extend(grad);
                 g.clear();
                 g.push(vec![2.0 * a, 2.0 * b]);
             }
-            Ok((a - 2.0).powi(2) + (b - 1.0).powi(2))
-        }
-    }
-
-    #[test]
-    fn finds_the_constrained_minimum() {
-        let solver = ConstrainedSqp::new(0.5, 10.0, Arc::new(AtomicBool::new(false)));
-        let problem = Circle {
-            lower: vec![-3.0; 2],
-            upper: vec![3.0; 2],
-        };
-        let res = Executor::new(problem, solver)
-            .configure(|s| s.param(vec![0.0, 0.0]).max_iters(100))
-            .run()
-            .unwrap();
-        let x = res.state.get_best_param().unwrap();
-        let r = 5f64.sqrt();
-        assert!((x[0] - 2.0 / r).abs() < 1e-4 && (x[1] - 1.0 / r).abs() < 1e-4, "{x:?}");
-    }
-}
-
-#[cfg(test)]
-mod second_order_correction_tests {
-    use super::*;
-    use argmin::core::Executor;
-    use argmin::core::observers::{Observe, ObserverMode};
-    use std::sync::Mutex;
-
-    /// min −2(a² + b²) − a s.t. a² + b² ≤ 1 (after Nocedal & Wright's Example 15.4, the
-    /// Maratos effect): the optimum is (1, 0) on the circle, with multiplier 2.5 and the
-    /// Lagrangian's Hessian the identity. From a point on the circle the SQP step runs along the
-    /// tangent, off the circle: the ℓ∞ merit rises although the step is a good one.
-    struct Maratos {
-        bounds: (Vec<f64>, Vec<f64>),
-    }
-
-    impl ConstrainedProblem for Maratos {
-        fn n_variables(&self) -> usize {
-            2
-        }
-        fn lower(&self) -> &[f64] {
-            &self.bounds.0
-        }
-        fn upper(&self) -> &[f64] {
-            &self.bounds.1
-        }
-        fn epsilon(&self) -> f64 {
-            1.0
-        }
-        fn evaluate(
-            &mut self,
-            x: &[f64],
-            gradients: bool,
-            gj: &mut Vec<f64>,
-            k: &mut Vec<f64>,
-            g: &mut Vec<Vec<f64>>,
-        ) -> Result<f64, String> {
-            let (a, b) = (x[0], x[1]);
-            k.clear();
-            k.push(a * a + b * b);
-            if gradients {
-                gj.clear();
-                gj.extend([-4.0 * a - 1.0, -4.0 * b]);
-                g.clear();
-                g.push(vec![2.0 * a, 2.0 * b]);
-            }
-            Ok(-2.0 * (a * a + b * b) - a)
+            Ok(f)
         }
     }
 
@@ -426,12 +375,33 @@ mod second_order_correction_tests {
     }
 
     #[test]
+    fn finds_the_constrained_minimum() {
+        // min (a − 2)² + (b − 1)²: the unit-circle point towards (2, 1).
+        let problem = Disc::new(|a, b| {
+            (
+                (a - 2.0).powi(2) + (b - 1.0).powi(2),
+                [2.0 * (a - 2.0), 2.0 * (b - 1.0)],
+            )
+        });
+        let solver = ConstrainedSqp::new(0.5, 10.0, Arc::new(AtomicBool::new(false)));
+        let res = Executor::new(problem, solver)
+            .configure(|s| s.param(vec![0.0, 0.0]).max_iters(100))
+            .run()
+            .unwrap();
+        let x = res.state.get_best_param().unwrap();
+        let r = 5f64.sqrt();
+        assert!((x[0] - 2.0 / r).abs() < 1e-4 && (x[1] - 1.0 / r).abs() < 1e-4, "{x:?}");
+    }
+
+    #[test]
     fn corrected_steps_reach_a_constrained_optimum_along_a_curved_constraint() {
+        // min −2(a² + b²) − a (after Nocedal & Wright's Example 15.4, the Maratos effect): the
+        // optimum is (1, 0) on the circle, with multiplier 2.5 and the Lagrangian's Hessian the
+        // identity. From a point on the circle the SQP step runs along the tangent, off the
+        // circle: the ℓ∞ merit rises although the step is a good one.
+        let problem = Disc::new(|a, b| (-2.0 * (a * a + b * b) - a, [-4.0 * a - 1.0, -4.0 * b]));
         let corrections = Arc::new(Mutex::new(0));
         let solver = ConstrainedSqp::new(1.0, 10.0, Arc::new(AtomicBool::new(false)));
-        let problem = Maratos {
-            bounds: (vec![-3.0; 2], vec![3.0; 2]),
-        };
         let theta = 1.0f64;
         let res = Executor::new(problem, solver)
             .configure(|s| s.param(vec![theta.cos(), theta.sin()]).max_iters(40))

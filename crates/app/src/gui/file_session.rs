@@ -225,7 +225,6 @@ impl FileSession {
         if self.closing != Closing::Asking {
             return;
         }
-        #[derive(PartialEq)]
         enum Answer {
             Save,
             SaveAs,
