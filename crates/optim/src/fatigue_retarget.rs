@@ -50,7 +50,7 @@ use sinew_muscle::fatigue::{FatigueModel, MuscleFatigue};
 use sinew_muscle::musculotendon::Velocity;
 
 use crate::bspline::CubicBasis;
-use crate::feasibility::{Evaluation, FeasibilityProblem};
+use crate::feasibility::FeasibilityProblem;
 use crate::motion::SplineMotion;
 use crate::objective::{BodyPoint, Objective};
 use crate::repair::{RepairProgress, RepairSettings, repair};
@@ -339,11 +339,7 @@ struct Solved {
 }
 
 fn max_k(problem: &FeasibilityProblem, motion: &SplineMotion) -> Result<f64, String> {
-    let mut ws = SampleWorkspace::new(&problem.body);
-    let mut scratch = SampleWorkspace::new(&problem.body);
-    let mut eval = Evaluation::default();
-    problem.evaluate(motion, &mut ws, &mut scratch, false, &mut eval)?;
-    Ok(eval.max_k())
+    Ok(problem.evaluate_once(motion)?.max_k())
 }
 
 /// Repairs `start` when needed, then optimizes; keeps a feasible result where one was met.

@@ -313,6 +313,16 @@ impl FeasibilityProblem {
         evaluate_sample(&self.body, ws, &q, &qd, &qdd, self.schedule.stance_at(u), dt, planted)
     }
 
+    /// Evaluates every sample of `motion`, without gradients, in fresh workspaces: for one-off
+    /// evaluations (reports, checks, tests); solvers keep their workspaces and call
+    /// [`Self::evaluate`].
+    pub fn evaluate_once(&self, motion: &SplineMotion) -> Result<Evaluation, String> {
+        let mut ws = SampleWorkspace::new(&self.body);
+        let mut eval = Evaluation::default();
+        self.evaluate_samples(motion, &mut ws, false, &mut eval)?;
+        Ok(eval)
+    }
+
     /// Evaluates every sample of `motion` (and, with `gradients`, every ∇Kᵢ). `ws` and
     /// `scratch` are workspaces for this problem's body.
     pub fn evaluate(

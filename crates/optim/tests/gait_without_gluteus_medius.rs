@@ -14,7 +14,6 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use sinew_core::default_model::default_model;
-use sinew_optim::feasibility::Evaluation;
 use sinew_optim::objective::Objective;
 use sinew_optim::project::{MuscleEditSpec, Project};
 use sinew_optim::repair::{RepairResult, repair};
@@ -34,12 +33,8 @@ fn repaired(project: &Project) -> Outcome {
     let (problem, motion) = project.to_problem(default_model()).unwrap();
     let settings = project.repair_settings();
     let result = repair(&problem, &motion, &settings, Arc::new(AtomicBool::new(false)), |_| {}).unwrap();
+    let eval = problem.evaluate_once(&result.motion).unwrap();
     let mut ws = SampleWorkspace::new(&problem.body);
-    let mut scratch = SampleWorkspace::new(&problem.body);
-    let mut eval = Evaluation::default();
-    problem
-        .evaluate(&result.motion, &mut ws, &mut scratch, false, &mut eval)
-        .unwrap();
     let zmp_margin = eval
         .samples
         .iter()

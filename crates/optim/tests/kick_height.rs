@@ -16,7 +16,7 @@ use std::sync::atomic::AtomicBool;
 use sinew_core::default_model::default_model;
 use sinew_dynamics::forward_kinematics::forward_kinematics_positions;
 use sinew_optim::bspline::CubicBasis;
-use sinew_optim::feasibility::{Evaluation, FeasibilityProblem};
+use sinew_optim::feasibility::FeasibilityProblem;
 use sinew_optim::motion::SplineMotion;
 use sinew_optim::objective::{BodyPoint, Objective};
 use sinew_optim::project::Project;
@@ -121,12 +121,7 @@ fn the_optimized_kick_is_feasible_faster_higher_and_balanced() {
     // that K ≤ ε allows: the balance term s is the weight's moment about the sole's edge, so s² ≤ ε
     // lets the ZMP out by at most √ε / W (1.4 mm for this body).
     let allowed = settings.epsilon.sqrt() / problem.body.weight;
-    let mut ws = SampleWorkspace::new(&problem.body);
-    let mut scratch = SampleWorkspace::new(&problem.body);
-    let mut eval = Evaluation::default();
-    problem
-        .evaluate(&result.motion, &mut ws, &mut scratch, false, &mut eval)
-        .unwrap();
+    let eval = problem.evaluate_once(&result.motion).unwrap();
     for (i, s) in eval.samples.iter().enumerate() {
         assert!(s.zmp.is_some(), "sample {i}: no ZMP");
         assert!(

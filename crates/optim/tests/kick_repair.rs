@@ -6,10 +6,10 @@ use std::sync::atomic::AtomicBool;
 
 use sinew_core::default_model::default_model;
 use sinew_muscle::edits::MuscleEdits;
-use sinew_optim::feasibility::{Evaluation, FeasibilityProblem};
+use sinew_optim::feasibility::FeasibilityProblem;
 use sinew_optim::kick::{kick_dofs, kick_motion, kick_schedule};
 use sinew_optim::repair::{RepairSettings, repair};
-use sinew_optim::sample::{BodySetup, SampleWorkspace};
+use sinew_optim::sample::BodySetup;
 
 #[test]
 fn the_kick_repairs_to_epsilon() {
@@ -57,12 +57,7 @@ fn the_kick_repairs_to_epsilon() {
     let body = BodySetup::new(model.clone(), MuscleEdits::for_model(&model)).unwrap();
     let dense =
         FeasibilityProblem::new(body, kick_dofs(&model), &motion, kick_schedule(), 4 * n_s, (0.3, 3.0)).unwrap();
-    let mut ws = SampleWorkspace::new(&dense.body);
-    let mut scratch = SampleWorkspace::new(&dense.body);
-    let mut eval = Evaluation::default();
-    dense
-        .evaluate(&result.motion, &mut ws, &mut scratch, false, &mut eval)
-        .unwrap();
+    let eval = dense.evaluate_once(&result.motion).unwrap();
     eprintln!("4× denser samples: max K {:.3}", eval.max_k());
     assert!(
         eval.max_k() <= 10.0 * settings.epsilon,

@@ -15,7 +15,6 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use sinew_core::default_model::default_model;
-use sinew_optim::feasibility::Evaluation;
 use sinew_optim::project::{MuscleEditSpec, Project};
 use sinew_optim::repair::{RepairResult, repair};
 use sinew_optim::sample::SampleWorkspace;
@@ -41,12 +40,7 @@ fn repaired(project: &Project) -> Outcome {
     let (problem, motion) = project.to_problem(model.clone()).unwrap();
     let settings = project.repair_settings();
     let result = repair(&problem, &motion, &settings, Arc::new(AtomicBool::new(false)), |_| {}).unwrap();
-    let mut ws = SampleWorkspace::new(&problem.body);
-    let mut scratch = SampleWorkspace::new(&problem.body);
-    let mut eval = Evaluation::default();
-    problem
-        .evaluate(&result.motion, &mut ws, &mut scratch, false, &mut eval)
-        .unwrap();
+    let eval = problem.evaluate_once(&result.motion).unwrap();
     let n = eval.samples.len() as f64;
     let mean_com_z = eval.samples.iter().map(|s| s.com.z).sum::<f64>() / n;
     let min_com_z = eval.samples.iter().map(|s| s.com.z).fold(f64::INFINITY, f64::min);
@@ -77,10 +71,7 @@ fn repaired(project: &Project) -> Outcome {
     dense_project.solver.n_samples = 4 * (problem.n_samples - 1) + 1;
     let (dense, _) = dense_project.to_problem(model.clone()).unwrap();
     assert_eq!(dense.n_samples, dense_project.solver.n_samples);
-    let mut dense_eval = Evaluation::default();
-    dense
-        .evaluate(&result.motion, &mut ws, &mut scratch, false, &mut dense_eval)
-        .unwrap();
+    let dense_eval = dense.evaluate_once(&result.motion).unwrap();
     Outcome {
         dense_max_k: dense_eval.max_k(),
         result,
