@@ -21,9 +21,10 @@ use super::forces::{AT_MAX_SHARE, ForceEvaluator, ForcesAt, MotionForces};
 use super::frame_log::FrameLog;
 use super::keyframe_editor::{DofSlider, EditCommand, KeyframeEditor};
 use super::muscle_groups::MuscleGroupPanel;
+use super::picking::{Pick, describe, pick};
 use super::plots::{self, PlotPanel, PlotView};
 use super::renderer::{self, Uniforms, ViewportCallback};
-use super::scene::{SceneBuilder, SceneOptions, coordinates_at};
+use super::scene::{ARROW_METRES_PER_UNIT, ARROW_MIN_TAU, SceneBuilder, SceneOptions, TAU_EXT, coordinates_at};
 use super::solver_panel::{SolverAction, SolverPanel, SolverUpdate};
 use super::timeline::{self, TimelineView};
 use super::worker::{RepairWorker, WorkerEvent};
@@ -138,6 +139,11 @@ pub struct SinewApp {
     requested: Option<u64>,
     forces: Option<MotionForces>,
     forces_at: ForcesAt,
+    /// What was clicked in the viewport (shown, with its values, in the side panel).
+    selected: Option<Pick>,
+    /// The viewport's rectangle in the last frame (for the tests' pointer positions).
+    #[cfg(test)]
+    viewport_rect: Option<egui::Rect>,
     initial_max_k: Option<f64>,
     status: (String, bool),
     viewport: Viewport3d,
@@ -225,6 +231,9 @@ impl SinewApp {
             requested: None,
             forces: None,
             forces_at: ForcesAt::default(),
+            selected: None,
+            #[cfg(test)]
+            viewport_rect: None,
             initial_max_k: None,
             status,
             viewport,
@@ -731,6 +740,25 @@ impl SinewApp {
             let active = at.share.iter().enumerate().filter(|(_, s)| **s > 0.05).count();
             let at_max = at.at_max.iter().filter(|b| **b).count();
             ui.label(format!("{active} muscles above 5 % of f^max, {at_max} at f^max"));
+            let coordinates = &self.state.problem.body.model.coordinates;
+            let largest = at
+                .tau_ext
+                .iter()
+                .enumerate()
+                .filter(|(c, t)| *c < coordinates.len() && t.is_finite())
+                .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()));
+            match largest {
+                Some((c, &t)) if t.abs() >= 1e-3 => {
+                    let unit = match coordinates[c].motion_type {
+                        sinew_core::model::MotionType::Translational => "N",
+                        _ => "N·m",
+                    };
+                    ui.label(format!("largest τ_ext: {} {t:+.2} {unit}", coordinates[c].name));
+                }
+                _ => {
+                    ui.label("τ_ext: none (the muscles supply every torque)");
+                }
+            }
             if let Some(z) = at.zmp {
                 ui.label(format!("ZMP (x, z) = ({:.3}, {:.3}) m", z.x, z.z));
             } else {
@@ -740,16 +768,34 @@ impl SinewApp {
             ui.label(RichText::new("computing muscle forces…").weak());
         }
 
+        if let Some(p) = self.selected {
+            ui.add_space(6.0);
+            ui.horizontal_wrapped(|ui| {
+                ui.label(RichText::new("Selected:").strong());
+                let forces = self.forces.is_some().then_some(&self.forces_at);
+                let com = self.builder.scene().com;
+                ui.label(describe(p, &self.state.problem.body.model, &self.q, forces, com));
+                if ui.small_button("×").on_hover_text("Clear the selection").clicked() {
+                    self.selected = None;
+                }
+            });
+        } else {
+            ui.label(
+                RichText::new("Point at a muscle, segment or arrow for its values; click to keep it here.").weak(),
+            );
+        }
+
         ui.add_space(10.0);
         ui.heading("Legend");
         self.legend(ui);
 
         ui.add_space(10.0);
         ui.heading("Show");
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             ui.checkbox(&mut self.options.muscles, "muscles");
             ui.checkbox(&mut self.options.bones, "bones");
             ui.checkbox(&mut self.options.markers, "COM, ZMP, support");
+            ui.checkbox(&mut self.options.torques, "τ_ext arrows");
         });
         if ui.button("Frame the motion").clicked() {
             self.framed = false;
@@ -804,11 +850,27 @@ impl SinewApp {
         swatch(ui, Color32::from_rgb(230, 30, 50), "ZMP");
         swatch(ui, Color32::from_rgb(240, 240, 248), "support polygon");
         swatch(ui, Color32::from_rgb(168, 176, 189), "segments moved by joint torques");
+        let [r, g, b] = TAU_EXT.map(|c| (c * 255.0).round() as u8);
+        swatch(
+            ui,
+            Color32::from_rgb(r, g, b),
+            &format!("τ_ext: {:.0} mm per N·m", ARROW_METRES_PER_UNIT * 1000.0),
+        );
+        ui.label(
+            RichText::new(format!(
+                "An arrow at a joint points along the torque the muscles cannot supply (right-hand rule); none below {ARROW_MIN_TAU} N·m."
+            ))
+            .weak(),
+        );
     }
 
     fn viewport(&mut self, ui: &mut egui::Ui) {
         let rect = ui.available_rect_before_wrap();
         let response = ui.allocate_rect(rect, egui::Sense::click_and_drag());
+        #[cfg(test)]
+        {
+            self.viewport_rect = Some(rect);
+        }
         let aspect = rect.width() / rect.height().max(1.0);
         if !self.framed && rect.width() > 10.0 && rect.height() > 10.0 {
             self.camera.frame(self.bounds.0, self.bounds.1, aspect);
@@ -838,6 +900,16 @@ impl SinewApp {
             self.options,
         );
         let com = scene.com;
+        // What is under the pointer (and, on a click, the selection).
+        let picked = response.hover_pos().filter(|_| !response.dragged()).and_then(|pos| {
+            let x = (pos.x - rect.left()) / rect.width().max(1.0) * 2.0 - 1.0;
+            let y = 1.0 - (pos.y - rect.top()) / rect.height().max(1.0) * 2.0;
+            let (origin, direction) = self.camera.ray(x, y, aspect);
+            pick(&scene.instances, origin, direction).and_then(|(i, _)| scene.labels.get(i).copied())
+        });
+        if response.clicked() {
+            self.selected = picked;
+        }
 
         match self.viewport {
             Viewport3d::Ready(..) => {
@@ -884,6 +956,11 @@ impl SinewApp {
                     Color32::from_gray(160),
                 );
             }
+        }
+        if let Some(p) = picked {
+            let forces = have_forces.then_some(&self.forces_at);
+            let text = describe(p, &problem.body.model, &self.q, forces, com);
+            response.clone().on_hover_text_at_pointer(text);
         }
         // Overlays: what is where, and how to move the camera.
         let painter = ui.painter_at(rect);
@@ -1104,6 +1181,41 @@ impl SinewApp {
     /// How the last repair ended.
     pub fn outcome(&self) -> Option<&Outcome> {
         self.outcome.as_ref()
+    }
+
+    /// Where a world point is drawn on the screen (points), from the last frame's viewport and
+    /// camera.
+    pub fn screen_position(&self, world: Vec3) -> Option<egui::Pos2> {
+        let rect = self.viewport_rect?;
+        let aspect = rect.width() / rect.height().max(1.0);
+        let clip = self.camera.view_projection(aspect) * world.extend(1.0);
+        (clip.w > 0.0).then(|| {
+            let (x, y) = (clip.x / clip.w, clip.y / clip.w);
+            egui::pos2(
+                rect.left() + (x + 1.0) * 0.5 * rect.width(),
+                rect.top() + (1.0 - y) * 0.5 * rect.height(),
+            )
+        })
+    }
+
+    /// The model.
+    pub fn model(&self) -> &sinew_core::Model {
+        &self.state.problem.body.model
+    }
+
+    /// The viewport's rectangle in the last frame.
+    pub fn viewport_rect(&self) -> Option<egui::Rect> {
+        self.viewport_rect
+    }
+
+    /// The scene last drawn.
+    pub fn scene(&self) -> &super::scene::Scene {
+        self.builder.scene()
+    }
+
+    /// What was clicked in the viewport.
+    pub fn selected(&self) -> Option<Pick> {
+        self.selected
     }
 
     /// The force pass shown (its motion version).

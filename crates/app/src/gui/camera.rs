@@ -108,6 +108,15 @@ impl OrbitCamera {
         self.projection(aspect) * self.view()
     }
 
+    /// The ray through normalized device coordinates (`ndc_x`, `ndc_y`) (−1..1, y up) of a
+    /// viewport of aspect ratio `aspect`: its start on the near plane and its unit direction.
+    pub fn ray(&self, ndc_x: f32, ndc_y: f32, aspect: f32) -> (Vec3, Vec3) {
+        let inverse = self.view_projection(aspect).inverse();
+        let near = inverse.project_point3(Vec3::new(ndc_x, ndc_y, 0.0));
+        let far = inverse.project_point3(Vec3::new(ndc_x, ndc_y, 1.0));
+        (near, (far - near).normalize_or_zero())
+    }
+
     /// Orbits by a pointer drag of `delta` points.
     pub fn orbit(&mut self, delta: egui::Vec2) {
         if !(delta.x.is_finite() && delta.y.is_finite()) {
@@ -168,6 +177,33 @@ impl OrbitCamera {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_ray_through_a_projected_point_passes_through_it() {
+        let camera = OrbitCamera {
+            target: Vec3::new(0.3, 1.0, -0.2),
+            yaw: -0.7,
+            pitch: 0.35,
+            distance: 2.5,
+            ..OrbitCamera::default()
+        };
+        let aspect = 1.6;
+        let (origin, direction) = camera.ray(0.0, 0.0, aspect);
+        assert!(
+            direction.dot(-camera.direction()) > 1.0 - 1e-5,
+            "the centre ray looks at the target"
+        );
+        let along = (camera.target - origin).dot(direction);
+        assert!((origin + along * direction).distance(camera.target) < 1e-4);
+        for p in [Vec3::new(0.5, 0.2, 0.4), Vec3::new(-0.4, 1.7, -0.6)] {
+            let clip = camera.view_projection(aspect) * p.extend(1.0);
+            let (x, y) = (clip.x / clip.w, clip.y / clip.w);
+            let (o, d) = camera.ray(x, y, aspect);
+            let t = (p - o).dot(d);
+            assert!(t > 0.0, "{p} in front of the near plane");
+            assert!((o + t * d).distance(p) < 1e-4, "{p}: {}", (o + t * d).distance(p));
+        }
+    }
 
     #[test]
     fn framing_keeps_the_box_in_view() {

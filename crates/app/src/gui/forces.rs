@@ -30,6 +30,9 @@ pub struct SampleForces {
     pub force: Vec<f64>,
     /// f^max (N) of each muscle.
     pub max: Vec<f64>,
+    /// τ_ext per model coordinate (N·m or N): what the muscles (or a torque-driven DOF's
+    /// actuator) cannot supply.
+    pub tau_ext: Vec<f64>,
     /// K of the sample (N²·m²).
     pub k: f64,
     /// The ZMP, when the ground is pressed.
@@ -54,6 +57,12 @@ pub struct ForcesAt {
     pub share: Vec<f32>,
     /// Whether each muscle is at f^max (at the nearer sample).
     pub at_max: Vec<bool>,
+    /// τ_ext per model coordinate (N·m or N), interpolated linearly between the samples.
+    pub tau_ext: Vec<f64>,
+    /// f (N) per muscle, interpolated linearly.
+    pub force: Vec<f64>,
+    /// f^max (N) per muscle, interpolated linearly.
+    pub max: Vec<f64>,
     /// K at the nearer sample.
     pub k: f64,
     /// The ZMP (interpolated when both neighbouring samples have one).
@@ -73,6 +82,9 @@ impl MotionForces {
     pub fn at(&self, t: f64, out: &mut ForcesAt) {
         out.share.clear();
         out.at_max.clear();
+        out.tau_ext.clear();
+        out.force.clear();
+        out.max.clear();
         let n = self.samples.len();
         if n == 0 {
             out.k = 0.0;
@@ -89,6 +101,11 @@ impl MotionForces {
         let near = if w < 0.5 { a } else { b };
         out.share
             .extend(a.share.iter().zip(&b.share).map(|(&p, &q)| p + (q - p) * w as f32));
+        let lerp =
+            |p: &[f64], q: &[f64], out: &mut Vec<f64>| out.extend(p.iter().zip(q).map(|(&p, &q)| p + (q - p) * w));
+        lerp(&a.tau_ext, &b.tau_ext, &mut out.tau_ext);
+        lerp(&a.force, &b.force, &mut out.force);
+        lerp(&a.max, &b.max, &mut out.max);
         out.at_max.extend(
             near.force
                 .iter()
@@ -154,6 +171,7 @@ pub fn evaluate(
             share,
             force: ws.forces.clone(),
             max: ws.limits.max.clone(),
+            tau_ext: ws.tau_ext.clone(),
             k: result.k,
             zmp: result.zmp,
         });

@@ -32,6 +32,7 @@ pub mod keyframe_set;
 pub mod muscle_groups;
 pub mod native_dialog;
 pub mod path_entry;
+pub mod picking;
 pub mod plots;
 pub mod project_file;
 pub mod recent_files;

@@ -16,6 +16,7 @@ use sinew_optim::motion::SplineMotion;
 
 use super::colormap::{linear, viridis};
 use super::forces::ForcesAt;
+use super::picking::Pick;
 
 /// One capsule: from `a` to `b` (xyz, m) with radius `a[3]` at `a` and `b[3]` at `b`; `color` is
 /// linear RGB with `color[3]` the highlight (0: none, 1: the red rim of a muscle at f^max). A
@@ -56,6 +57,8 @@ pub struct SceneOptions {
     pub bones: bool,
     /// COM, ZMP and support polygon.
     pub markers: bool,
+    /// τ_ext at the joints as arrows.
+    pub torques: bool,
 }
 
 impl Default for SceneOptions {
@@ -64,6 +67,7 @@ impl Default for SceneOptions {
             muscles: true,
             bones: true,
             markers: true,
+            torques: true,
         }
     }
 }
@@ -77,6 +81,15 @@ const UNKNOWN_MUSCLE: [f32; 3] = [0.62, 0.42, 0.42];
 const COM: [f32; 3] = [1.00, 0.55, 0.10];
 const ZMP: [f32; 3] = [0.90, 0.12, 0.20];
 const SUPPORT: [f32; 3] = [0.95, 0.95, 0.98];
+/// τ_ext arrows.
+pub const TAU_EXT: [f32; 3] = [0.80, 0.16, 0.78];
+
+/// Length of a τ_ext arrow per N·m (or per N along a translation) (m).
+pub const ARROW_METRES_PER_UNIT: f64 = 0.005;
+/// τ_ext below this (N·m or N) draws no arrow.
+pub const ARROW_MIN_TAU: f64 = 0.5;
+/// The longest arrow (m); larger τ_ext are drawn at this length.
+pub const ARROW_MAX_LENGTH: f64 = 0.6;
 
 /// Radius of the thin bones where muscles attach (m).
 const BONE_RADIUS: f64 = 0.014;
@@ -88,6 +101,8 @@ const FLOOR_LIFT: f64 = 0.002;
 /// A capsule between two points fixed in bodies.
 #[derive(Clone, Debug)]
 struct Segment {
+    /// The body it is drawn for (what picking names).
+    body: usize,
     from: (usize, DVec3),
     to: (usize, DVec3),
     radius: (f64, f64),
@@ -106,6 +121,8 @@ struct SoleShape {
 pub struct Scene {
     /// Everything drawn as capsules.
     pub instances: Vec<Instance>,
+    /// What each instance shows (same length and order as `instances`).
+    pub labels: Vec<Pick>,
     /// The centre of mass (m).
     pub com: DVec3,
     /// Lower corner of the drawn instances' bounding box (m).
@@ -195,6 +212,7 @@ impl SceneBuilder {
                     volume_radius(mass, to.length())
                 };
                 segments.push(Segment {
+                    body: b,
                     from: (b, DVec3::ZERO),
                     to: (c, DVec3::ZERO),
                     radius: (radius, radius),
@@ -208,6 +226,7 @@ impl SceneBuilder {
                 if end.length() > 1e-4 {
                     let r = volume_radius(mass, end.length());
                     segments.push(Segment {
+                        body: b,
                         from: (b, DVec3::ZERO),
                         to: (b, end),
                         radius: (0.8 * r, r),
@@ -222,6 +241,7 @@ impl SceneBuilder {
                         let (p, q) = (child_origin(model, c), child_origin(model, d));
                         if (p.y - q.y).abs() < 0.02 {
                             segments.push(Segment {
+                                body: b,
                                 from: (c, DVec3::ZERO),
                                 to: (d, DVec3::ZERO),
                                 radius: (BONE_RADIUS, BONE_RADIUS),
@@ -276,6 +296,7 @@ impl SceneBuilder {
         let kin = &self.geometry.kinematics;
         let scene = &mut self.scene;
         scene.instances.clear();
+        scene.labels.clear();
         scene.com = center_of_mass(model, kin);
         if options.bones {
             for s in &self.segments {
@@ -284,10 +305,12 @@ impl SceneBuilder {
                 scene
                     .instances
                     .push(Instance::capsule(a, s.radius.0, b, s.radius.1, linear(s.color), 0.0));
+                scene.labels.push(Pick::Segment(s.body));
             }
             for &(b, r) in &self.joints {
                 let p = kin.point(b, DVec3::ZERO);
                 scene.instances.push(Instance::capsule(p, r, p, r, linear(JOINT), 0.0));
+                scene.labels.push(Pick::Joint(b));
             }
         }
         if options.muscles {
@@ -330,6 +353,7 @@ impl SceneBuilder {
                         highlight,
                     ));
                 }
+                scene.labels.resize(scene.instances.len(), Pick::Muscle(m));
             }
         }
         if options.markers {
@@ -348,6 +372,7 @@ impl SceneBuilder {
                 c,
                 0.0,
             ));
+            scene.labels.resize(scene.instances.len(), Pick::CenterOfMass);
             if let Some(zmp) = forces.and_then(|f| f.zmp) {
                 let z = DVec3::new(zmp.x, FLOOR_LIFT, zmp.z);
                 if z.is_finite() {
@@ -359,6 +384,7 @@ impl SceneBuilder {
                         linear(ZMP),
                         0.0,
                     ));
+                    scene.labels.push(Pick::Zmp);
                 }
             }
             // The support polygon: the convex hull of the supporting soles on the floor.
@@ -386,10 +412,44 @@ impl SceneBuilder {
                         0.0,
                     ));
                 }
+                scene.labels.resize(scene.instances.len(), Pick::Support);
+            }
+        }
+        if options.torques
+            && let Some(tau) = forces.map(|f| &f.tau_ext)
+        {
+            for (c, &t) in tau.iter().enumerate().take(model.coordinates.len()) {
+                if !(t.is_finite() && t.abs() >= ARROW_MIN_TAU) {
+                    continue;
+                }
+                let Some(joint) = model.joints.get(model.coordinates[c].joint) else {
+                    continue;
+                };
+                let (w, v) = kin.coordinate_twist[c];
+                // A rotation's torque points along its axis (right-hand rule); a translation's
+                // force along its direction.
+                let axis = if w.length_squared() > 1e-18 { w } else { v };
+                let Some(axis) = axis.try_normalize() else {
+                    continue;
+                };
+                let at = kin.point(joint.child, joint.child_frame.translation);
+                let length = (t.abs() * ARROW_METRES_PER_UNIT).min(ARROW_MAX_LENGTH);
+                push_arrow(&mut scene.instances, at, axis * t.signum(), length, linear(TAU_EXT));
+                scene.labels.resize(scene.instances.len(), Pick::TauExt(c));
             }
         }
         // Nothing that is not finite reaches the GPU (a diverged pose draws nothing of it).
-        scene.instances.retain(Instance::finite);
+        debug_assert_eq!(scene.instances.len(), scene.labels.len());
+        let mut kept = 0;
+        for i in 0..scene.instances.len() {
+            if scene.instances[i].finite() {
+                scene.instances.swap(kept, i);
+                scene.labels.swap(kept, i);
+                kept += 1;
+            }
+        }
+        scene.instances.truncate(kept);
+        scene.labels.truncate(kept);
         let (mut min, mut max) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
         for i in &scene.instances {
             for e in [i.a, i.b] {
@@ -403,6 +463,11 @@ impl SceneBuilder {
         }
         scene.min = min;
         scene.max = max;
+        &self.scene
+    }
+
+    /// The scene last built.
+    pub fn scene(&self) -> &Scene {
         &self.scene
     }
 
@@ -429,6 +494,30 @@ impl SceneBuilder {
         min.y = min.y.min(0.0);
         (min, max)
     }
+}
+
+/// An arrow from `from` along the unit vector `direction`, `length` long: a shaft and a tapered
+/// head.
+fn push_arrow(instances: &mut Vec<Instance>, from: DVec3, direction: DVec3, length: f64, color: [f32; 3]) {
+    let head = (0.35 * length).min(0.045);
+    let head_radius = 0.4 * head;
+    let neck = from + direction * (length - head);
+    instances.push(Instance::capsule(
+        from,
+        0.35 * head_radius,
+        neck,
+        0.35 * head_radius,
+        color,
+        0.0,
+    ));
+    instances.push(Instance::capsule(
+        neck,
+        head_radius,
+        from + direction * length,
+        0.0,
+        color,
+        0.0,
+    ));
 }
 
 /// Where child `c`'s joint sits in its parent's frame at the default pose (for choosing the main
@@ -471,6 +560,7 @@ fn foot_segments(b: usize, polygon: &[DVec3], muscled: bool) -> Vec<Segment> {
     let color = if muscled { BONE } else { SEGMENT };
     let r = BONE_RADIUS;
     let seg = |from: DVec3, to: DVec3, ra: f64, rb: f64| Segment {
+        body: b,
         from: (b, from),
         to: (b, to),
         radius: (ra, rb),
@@ -558,5 +648,102 @@ mod tests {
         convex_hull(&mut pts);
         assert_eq!(pts.len(), 4, "{pts:?}");
         assert!(!pts.contains(&(0.5, 0.5)));
+    }
+
+    /// The kick's problem (the project's model and DOFs).
+    fn kick_problem() -> FeasibilityProblem {
+        use super::super::app::{KICK_PROJECT, KICK_SOURCE};
+        let project = sinew_optim::project::Project::from_json_str(KICK_PROJECT, KICK_SOURCE).expect("the kick loads");
+        let model = project
+            .resolve_model(std::path::Path::new("."))
+            .expect("the default model");
+        project.to_problem(model).expect("the kick's problem").0
+    }
+
+    /// The instances a τ_ext vector adds to the scene at the kick's first pose.
+    fn arrow_instances(builder: &mut SceneBuilder, problem: &FeasibilityProblem, tau: &[f64]) -> Vec<Instance> {
+        let model = &problem.body.model;
+        let q = model.default_coordinates();
+        let forces = ForcesAt {
+            tau_ext: tau.to_vec(),
+            ..ForcesAt::default()
+        };
+        let only = SceneOptions {
+            muscles: false,
+            bones: false,
+            markers: false,
+            torques: true,
+        };
+        builder
+            .build(model, &problem.body.plan, &q, Some(&forces), (true, false), only)
+            .instances
+            .clone()
+    }
+
+    #[test]
+    fn tau_ext_arrows_point_along_the_joint_axis_with_a_length_proportional_to_the_torque() {
+        let problem = kick_problem();
+        let model = &problem.body.model;
+        let mut builder = SceneBuilder::new(&problem);
+        let n = model.coordinates.len();
+        let knee = model
+            .coordinates
+            .iter()
+            .position(|c| c.name == "knee_angle_r")
+            .expect("a right knee");
+        assert!(arrow_instances(&mut builder, &problem, &vec![0.0; n]).is_empty());
+        let mut tau = vec![0.0; n];
+        tau[knee] = 0.4 * ARROW_MIN_TAU;
+        assert!(
+            arrow_instances(&mut builder, &problem, &tau).is_empty(),
+            "below the threshold"
+        );
+
+        // Where the knee is and which way its axis points, from the kinematics.
+        let q = model.default_coordinates();
+        let mut kin = sinew_core::kinematics::KinematicsData::new(model);
+        sinew_core::kinematics::update_kinematics(model, &mut kin, &q);
+        let joint = &model.joints[model.coordinates[knee].joint];
+        let centre = kin.point(joint.child, joint.child_frame.translation);
+        let axis = kin.coordinate_twist[knee].0.normalize();
+        // The knee flexes about a (nearly) mediolateral axis.
+        assert!(axis.z.abs() > 0.9, "knee axis {axis}");
+
+        for t in [20.0, -20.0, 1000.0] {
+            tau[knee] = t;
+            let arrow = arrow_instances(&mut builder, &problem, &tau);
+            assert_eq!(arrow.len(), 2, "a shaft and a head for τ = {t}");
+            let start = DVec3::new(arrow[0].a[0] as f64, arrow[0].a[1] as f64, arrow[0].a[2] as f64);
+            let tip = DVec3::new(arrow[1].b[0] as f64, arrow[1].b[1] as f64, arrow[1].b[2] as f64);
+            assert!(
+                start.distance(centre) < 1e-6,
+                "the arrow starts at the knee: {start} vs {centre}"
+            );
+            let expected = (t.abs() * ARROW_METRES_PER_UNIT).min(ARROW_MAX_LENGTH);
+            let d = tip - start;
+            assert!(
+                (d.length() - expected).abs() < 1e-5,
+                "τ = {t}: length {} vs {expected}",
+                d.length()
+            );
+            assert!(
+                d.normalize().dot(axis * t.signum()) > 1.0 - 1e-6,
+                "τ = {t}: along the torque"
+            );
+            assert_eq!(arrow[1].b[3], 0.0, "the head tapers to a point");
+        }
+        // Switched off, nothing.
+        let forces = ForcesAt {
+            tau_ext: tau.clone(),
+            ..ForcesAt::default()
+        };
+        let off = SceneOptions {
+            muscles: false,
+            bones: false,
+            markers: false,
+            torques: false,
+        };
+        let s = builder.build(model, &problem.body.plan, &q, Some(&forces), (true, false), off);
+        assert!(s.instances.is_empty());
     }
 }

@@ -176,8 +176,9 @@ fn kick_start_snapshot() {
         step_until(&mut harness, Duration::from_secs(60), |a| a.forces_version() == Some(0)),
         "no muscle forces for the project's motion"
     );
-    // Mid-kick: the right leg swinging up, the left foot planted.
-    harness.state_mut().app_mut().set_time(0.6);
+    // Near the end of the kick: the right leg up, the left foot planted, and the hip flexors
+    // short of the torque (the τ_ext arrow at the right hip).
+    harness.state_mut().app_mut().set_time(0.95);
     harness.run_steps(3);
     harness.snapshot("kick_start");
 }

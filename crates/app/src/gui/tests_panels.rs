@@ -15,6 +15,7 @@ use sinew_optim::project::{MuscleEditSpec, Project};
 use sinew_optim::sample::SampleWorkspace;
 
 use super::app::{AppState, KICK_PROJECT, KICK_SOURCE};
+use super::picking::Pick;
 use super::plots::{K_FLOOR, fatigue_series, force_share_series, k_log_series, k_series, zmp_series};
 use super::solver_jobs::{JobResult, ObjectiveChoice, evaluate_k};
 use super::test_harness::{Host, harness_with, step_until};
@@ -342,4 +343,42 @@ fn the_plots_draw_the_library_k_and_forces() {
         harness.query_all_by_label("muscles").next().is_some(),
         "the muscle picker is shown"
     );
+}
+
+#[test]
+fn pointing_at_the_head_names_it_and_a_click_selects_it() {
+    let mut harness = harness();
+    harness.step();
+    wait_for_forces(&mut harness);
+    harness.run_steps(2);
+    let model = &harness.state().app().model().clone();
+    let head = model.bodies.iter().position(|b| b.name == "head").expect("a head");
+    // The head's capsule: nothing is in front of it from the default camera.
+    let scene = harness.state().app().scene();
+    let i = scene
+        .labels
+        .iter()
+        .position(|l| *l == Pick::Segment(head))
+        .expect("the head is drawn");
+    let c = scene.instances[i];
+    let mid = 0.5 * (glam::Vec3::new(c.a[0], c.a[1], c.a[2]) + glam::Vec3::new(c.b[0], c.b[1], c.b[2]));
+    let pos = harness.state().app().screen_position(mid).expect("the head is in view");
+    harness.hover_at(pos);
+    harness.run_steps(3);
+    assert!(
+        harness.query_by_label_contains("segment head").is_some(),
+        "a tooltip names the head"
+    );
+    harness.drag_at(pos);
+    harness.drop_at(pos);
+    harness.run_steps(2);
+    assert_eq!(harness.state().app().selected(), Some(Pick::Segment(head)));
+    assert!(harness.query_by_label_contains("Selected:").is_some());
+    // A click on the empty sky (the viewport's top left corner) clears it.
+    let rect = harness.state().app().viewport_rect().expect("a viewport");
+    let sky = rect.left_top() + egui::vec2(12.0, 40.0);
+    harness.drag_at(sky);
+    harness.drop_at(sky);
+    harness.run_steps(2);
+    assert_eq!(harness.state().app().selected(), None);
 }
