@@ -11,6 +11,7 @@ pub mod external_loads;
 pub mod function;
 pub mod gltf_export;
 pub mod gltf_import;
+pub mod ik;
 pub mod kinematics;
 pub mod model;
 pub mod osim;

@@ -23,6 +23,7 @@ use super::keyframe_editor::{DofSlider, EditCommand, KeyframeEditor};
 use super::muscle_groups::MuscleGroupPanel;
 use super::picking::{Pick, describe, pick};
 use super::plots::{self, PlotPanel, PlotView};
+use super::pose_drag::PoseDrag;
 use super::renderer::{self, Uniforms, ViewportCallback};
 use super::scene::{ARROW_METRES_PER_UNIT, ARROW_MIN_TAU, SceneBuilder, SceneOptions, TAU_EXT, coordinates_at};
 use super::solver_panel::{SolverAction, SolverPanel, SolverUpdate};
@@ -141,6 +142,8 @@ pub struct SinewApp {
     forces_at: ForcesAt,
     /// What was clicked in the viewport (shown, with its values, in the side panel).
     selected: Option<Pick>,
+    /// A ctrl-drag posing the selected keyframe.
+    pose_drag: Option<PoseDrag>,
     /// The viewport's rectangle in the last frame (for the tests' pointer positions).
     #[cfg(test)]
     viewport_rect: Option<egui::Rect>,
@@ -232,6 +235,7 @@ impl SinewApp {
             forces: None,
             forces_at: ForcesAt::default(),
             selected: None,
+            pose_drag: None,
             #[cfg(test)]
             viewport_rect: None,
             initial_max_k: None,
@@ -809,6 +813,45 @@ impl SinewApp {
         }
     }
 
+    /// Starts posing the selected keyframe from the grabbed body and point (ground), or says
+    /// why not; the playhead moves to the keyframe.
+    fn start_pose_drag(&mut self, problem: &FeasibilityProblem, grabbed: Option<(usize, glam::DVec3)>) {
+        let Some((body, hit)) = grabbed else {
+            self.set_status(
+                "ctrl-drag a segment (a bone or a body part) to pose the keyframe.",
+                false,
+            );
+            return;
+        };
+        let Some(index) = self.editor.selected() else {
+            self.set_status(
+                "Select a keyframe first (click its diamond on the timeline), then ctrl-drag a segment to pose it.",
+                false,
+            );
+            return;
+        };
+        let Some(keyframe) = self.editor.keyframes().get(index) else {
+            return;
+        };
+        let (u, pose) = (keyframe.u, keyframe.pose.clone());
+        match PoseDrag::start(
+            problem,
+            &self.q,
+            index,
+            &pose,
+            body,
+            hit,
+            self.camera.direction().as_dvec3(),
+        ) {
+            Ok(drag) => {
+                self.pose_drag = Some(drag);
+                self.playing = false;
+                self.set_time(u * self.motion.t_f);
+            }
+            Err(e) => self.set_status(format!("Cannot pose keyframe {}: {e}.", index + 1), true),
+        }
+    }
+
     fn legend(&self, ui: &mut egui::Ui) {
         ui.label("Muscle colour: f / f^max, the force over the most the muscle can give now (at its fibre length and speed), on viridis:");
         let (rect, _) = ui.allocate_exact_size(egui::vec2(ui.available_width().min(260.0), 14.0), egui::Sense::hover());
@@ -876,7 +919,10 @@ impl SinewApp {
             self.camera.frame(self.bounds.0, self.bounds.1, aspect);
             self.framed = true;
         }
-        self.camera.handle_input(ui, &response);
+        let posing = ui.input(|i| i.modifiers.command) || self.pose_drag.is_some();
+        if !posing {
+            self.camera.handle_input(ui, &response);
+        }
         if response.double_clicked() {
             self.framed = false;
         }
@@ -910,6 +956,29 @@ impl SinewApp {
         if response.clicked() {
             self.selected = picked;
         }
+        let ray_at = |camera: &OrbitCamera, pos: egui::Pos2| {
+            let x = (pos.x - rect.left()) / rect.width().max(1.0) * 2.0 - 1.0;
+            let y = 1.0 - (pos.y - rect.top()) / rect.height().max(1.0) * 2.0;
+            camera.ray(x, y, aspect)
+        };
+        // ctrl-drag on a segment poses the selected keyframe.
+        let mut pose_edit = None;
+        if posing && self.pose_drag.is_none() && response.drag_started_by(egui::PointerButton::Primary) {
+            let grabbed = ui.input(|i| i.pointer.press_origin()).and_then(|pos| {
+                let (origin, direction) = ray_at(&self.camera, pos);
+                let (i, t) = pick(&scene.instances, origin, direction)?;
+                match scene.labels.get(i)? {
+                    Pick::Segment(b) | Pick::Joint(b) => Some((*b, (origin + t * direction).as_dvec3())),
+                    _ => None,
+                }
+            });
+            pose_edit = Some(grabbed);
+        }
+        let dragged_to = response
+            .dragged()
+            .then(|| response.interact_pointer_pos())
+            .flatten()
+            .map(|pos| ray_at(&self.camera, pos));
 
         match self.viewport {
             Viewport3d::Ready(..) => {
@@ -962,12 +1031,31 @@ impl SinewApp {
             let text = describe(p, &problem.body.model, &self.q, forces, com);
             response.clone().on_hover_text_at_pointer(text);
         }
+        if let Some(grabbed) = pose_edit {
+            self.start_pose_drag(&problem, grabbed);
+        }
+        if let (Some(drag), Some((origin, direction))) = (&mut self.pose_drag, dragged_to)
+            && let Some(target) = drag.target(origin, direction)
+        {
+            let pose = drag.update(&problem, target);
+            let command = EditCommand::SetPose {
+                index: drag.index,
+                pose,
+                what: drag.what(&problem).to_string(),
+                live: true,
+            };
+            self.edit(ui.ctx(), command);
+        }
+        if self.pose_drag.is_some() && !response.dragged() {
+            self.pose_drag = None;
+            self.edit(ui.ctx(), EditCommand::EndGesture);
+        }
         // Overlays: what is where, and how to move the camera.
         let painter = ui.painter_at(rect);
         painter.text(
             rect.left_bottom() + egui::vec2(10.0, -8.0),
             egui::Align2::LEFT_BOTTOM,
-            "drag: orbit · right-drag or shift-drag: pan · scroll: zoom · double-click: frame",
+            "ctrl-drag a segment: pose the selected keyframe\ndrag: orbit · right-drag or shift-drag: pan · scroll: zoom · double-click: frame",
             egui::FontId::proportional(12.0),
             Color32::from_rgba_unmultiplied(24, 26, 30, 190),
         );

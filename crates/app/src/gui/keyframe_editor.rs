@@ -77,6 +77,18 @@ pub enum EditCommand {
         /// Part of a drag.
         live: bool,
     },
+    /// Set every DOF of keyframe `index` (motion order; rad or m), as a pose drag in the viewport
+    /// does; `live` while the drag runs. `what` names the dragged point for the undo history.
+    SetPose {
+        /// Which keyframe.
+        index: usize,
+        /// The pose, one value per DOF.
+        pose: Vec<f64>,
+        /// The dragged point, e.g. "foot_r".
+        what: String,
+        /// Part of a drag.
+        live: bool,
+    },
     /// A drag ended: its live changes become one undo step.
     EndGesture,
     /// Undo the newest step.
@@ -402,6 +414,20 @@ impl KeyframeEditor {
                 let name = self.sliders.get(dof).map_or("?", |s| s.name.as_str());
                 let label = format!("Set {name} of keyframe {}", index.saturating_add(1));
                 let change = |k: &mut Vec<Keyframe>| keyframe_set::set_value(k, index, dof, value);
+                if live {
+                    self.live(label, motion, change)
+                } else {
+                    self.one_shot(label, motion, change)
+                }
+            }
+            EditCommand::SetPose {
+                index,
+                pose,
+                what,
+                live,
+            } => {
+                let label = format!("Drag {what} of keyframe {}", index.saturating_add(1));
+                let change = |k: &mut Vec<Keyframe>| keyframe_set::set_pose(k, index, &pose);
                 if live {
                     self.live(label, motion, change)
                 } else {

@@ -157,12 +157,43 @@ pub fn set_value(keyframes: &mut [Keyframe], i: usize, dof: usize, value: f64) -
     Ok(())
 }
 
+/// Sets every DOF of keyframe `i` to `pose` (motion order).
+pub fn set_pose(keyframes: &mut [Keyframe], i: usize, pose: &[f64]) -> Result<(), String> {
+    let Some(kf) = keyframes.get_mut(i) else {
+        return Err(format!("there is no keyframe {}", i.saturating_add(1)));
+    };
+    if pose.len() != kf.pose.len() {
+        return Err(format!(
+            "the pose has {} values, the motion {} DOFs",
+            pose.len(),
+            kf.pose.len()
+        ));
+    }
+    if let Some(d) = pose.iter().position(|v| !v.is_finite()) {
+        return Err(format!("DOF {d} of the pose is not a number"));
+    }
+    kf.pose.copy_from_slice(pose);
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn k(u: f64, v: f64) -> Keyframe {
         Keyframe { u, pose: vec![v, -v] }
+    }
+
+    #[test]
+    fn set_pose_replaces_one_keyframe_and_refuses_bad_poses() {
+        let mut kfs = vec![k(0.0, 0.0), k(1.0, 1.0)];
+        assert_eq!(set_pose(&mut kfs, 1, &[0.5, 0.25]), Ok(()));
+        assert_eq!(kfs[1].pose, vec![0.5, 0.25]);
+        assert_eq!(kfs[0].pose, vec![0.0, -0.0]);
+        assert!(set_pose(&mut kfs, 1, &[0.5]).is_err());
+        assert!(set_pose(&mut kfs, 1, &[f64::NAN, 0.0]).is_err());
+        assert!(set_pose(&mut kfs, 2, &[0.0, 0.0]).is_err());
+        assert_eq!(kfs[1].pose, vec![0.5, 0.25], "a refused pose changes nothing");
     }
 
     #[test]

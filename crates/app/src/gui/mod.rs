@@ -34,6 +34,7 @@ pub mod native_dialog;
 pub mod path_entry;
 pub mod picking;
 pub mod plots;
+pub mod pose_drag;
 pub mod project_file;
 pub mod recent_files;
 pub mod renderer;

@@ -586,3 +586,110 @@ fn keyframe_editor_snapshot() {
     }
     harness.snapshot("keyframe_editor");
 }
+
+#[test]
+fn ctrl_dragging_the_right_foot_poses_the_selected_keyframe_as_one_undo_step() {
+    let mut harness = harness(|_| {}, false);
+    let before = snapshot(harness.state().app());
+    let model = harness.state().app().model().clone();
+    let dofs = harness.state().app().project().dofs.clone();
+    let foot = model.bodies.iter().position(|b| b.name == "foot_r").expect("foot_r");
+    let foot_segment = |app: &SinewApp| {
+        let scene = app.scene();
+        let i = scene
+            .labels
+            .iter()
+            .position(|l| *l == super::picking::Pick::Segment(foot))
+            .expect("the right foot is drawn");
+        let c = scene.instances[i];
+        0.5 * (glam::Vec3::new(c.a[0], c.a[1], c.a[2]) + glam::Vec3::new(c.b[0], c.b[1], c.b[2]))
+    };
+
+    // Without a selected keyframe, a ctrl-drag says what to do and changes nothing.
+    harness.state_mut().app_mut().set_time(1.0);
+    harness.run_steps(2);
+    let from = harness
+        .state()
+        .app()
+        .screen_position(foot_segment(harness.state().app()))
+        .expect("the foot is in view");
+    let to = from + egui::vec2(0.0, 40.0);
+    harness.event(egui::Event::ModifiersChanged(egui::Modifiers::COMMAND));
+    pointer_drag(&mut harness, from, to, 6);
+    harness.event(egui::Event::ModifiersChanged(egui::Modifiers::NONE));
+    harness.run_steps(2);
+    assert_eq!(snapshot(harness.state().app()), before);
+    assert!(
+        harness.state().app().status().0.contains("Select a keyframe"),
+        "{:?}",
+        harness.state().app().status()
+    );
+
+    // Keyframe 2 (the raised leg, at t_f) selected: the foot follows the pointer down.
+    command(&mut harness, EditCommand::Select(1));
+    harness.run_steps(2);
+    // (The keyframe's sliders widen the left panel: the foot is drawn elsewhere now.)
+    let from = harness
+        .state()
+        .app()
+        .screen_position(foot_segment(harness.state().app()))
+        .expect("the foot is in view");
+    let to = from + egui::vec2(0.0, 40.0);
+    let pose0 = harness.state().app().editor().keyframes()[1].pose.clone();
+    harness.event(egui::Event::ModifiersChanged(egui::Modifiers::COMMAND));
+    pointer_drag(&mut harness, from, to, 6);
+    harness.event(egui::Event::ModifiersChanged(egui::Modifiers::NONE));
+    harness.run_steps(2);
+    let app = harness.state().app();
+    let pose1 = app.editor().keyframes()[1].pose.clone();
+    assert_ne!(pose1, pose0, "the keyframe was posed: {:?}", app.status());
+    assert_eq!(
+        app.editor().keyframes()[0].pose,
+        before_pose(&before, 0),
+        "keyframe 1 stays"
+    );
+    for (d, name) in dofs.iter().enumerate() {
+        let right_leg = [
+            "hip_flexion_r",
+            "hip_adduction_r",
+            "hip_rotation_r",
+            "knee_angle_r",
+            "ankle_angle_r",
+        ];
+        if !right_leg.contains(&name.as_str()) {
+            assert_eq!(pose1[d], pose0[d], "{name} stays");
+        }
+    }
+    // The foot at the new keyframe pose is below where it was.
+    let (y0, y1) = (foot_height_at(app, &pose0, foot), foot_height_at(app, &pose1, foot));
+    assert!(y1 < y0 - 0.02, "the foot went down: {y0} → {y1}");
+    assert_eq!(app.editor().history().next_undo(), Some("Drag foot_r of keyframe 2"));
+    assert_eq!(app.editor().history().undo_len(), 1, "one undo step for the whole drag");
+
+    // Undo gives the keyframe back bit for bit.
+    command(&mut harness, EditCommand::Undo);
+    assert_eq!(snapshot(harness.state().app()), before);
+}
+
+/// Keyframe `k`'s pose in a snapshot.
+fn before_pose(s: &Snapshot, k: usize) -> Vec<f64> {
+    s.keyframes[k].1.iter().map(|b| f64::from_bits(*b)).collect()
+}
+
+/// The height of the right foot's origin at a keyframe pose (m).
+fn foot_height_at(app: &SinewApp, pose: &[f64], foot: usize) -> f32 {
+    let model = app.model();
+    let problem_dofs: Vec<usize> = app
+        .project()
+        .dofs
+        .iter()
+        .map(|n| model.coordinates.iter().position(|c| &c.name == n).expect("a DOF"))
+        .collect();
+    let mut q = model.default_coordinates();
+    for (d, &c) in problem_dofs.iter().enumerate() {
+        q[c] = pose[d];
+    }
+    let mut kin = sinew_core::kinematics::KinematicsData::new(model);
+    sinew_core::kinematics::update_kinematics(model, &mut kin, &q);
+    kin.point(foot, glam::DVec3::ZERO).y as f32
+}
