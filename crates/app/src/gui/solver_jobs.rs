@@ -32,7 +32,7 @@ use super::solver_worker::{EventSink, Job, SolverEvent, SolverIterate};
 pub enum ObjectiveChoice {
     /// ∫ Σ (f/f^max)² dt (eq 35).
     Effort,
-    /// ∫ Δθᵀ Δθ dt against the user's motion (eqs 36–37, every DOF weighted 1).
+    /// ∫ Δθᵀ M Δθ dt against the user's motion (eqs 36–37, M = diag of the per-DOF weights).
     Closeness,
     /// The greatest height of a point (eq 39).
     Height,
@@ -52,17 +52,39 @@ impl ObjectiveChoice {
     }
 
     /// The objective for `project` on `model`; `point` is the height objective's point (a joint
-    /// name such as `ankle_r`, or `segment:x,y,z`). Also returns its name as the CLI spells it.
-    pub fn build(self, point: &str, project: &Project, model: &Model) -> Result<(Objective, String), String> {
+    /// name such as `ankle_r`, or `segment:x,y,z`), `weights` the closeness weights (one per
+    /// project DOF, each finite and ≥ 0, not all 0). Also returns its name as the CLI spells it.
+    pub fn build(
+        self,
+        point: &str,
+        weights: &[f64],
+        project: &Project,
+        model: &Model,
+    ) -> Result<(Objective, String), String> {
         Ok(match self {
             Self::Effort => (Objective::Effort, "effort".into()),
-            Self::Closeness => (
-                Objective::Closeness {
-                    reference: project.closeness_reference()?,
-                    weights: vec![1.0; project.dofs.len()],
-                },
-                "closeness".into(),
-            ),
+            Self::Closeness => {
+                check_weights(weights, &project.dofs)?;
+                let spelled: Vec<String> = project
+                    .dofs
+                    .iter()
+                    .zip(weights)
+                    .filter(|(_, w)| **w != 1.0)
+                    .map(|(n, w)| format!("{n}={w}"))
+                    .collect();
+                let name = if spelled.is_empty() {
+                    "closeness".to_string()
+                } else {
+                    format!("closeness (--weights {})", spelled.join(","))
+                };
+                (
+                    Objective::Closeness {
+                        reference: project.closeness_reference()?,
+                        weights: weights.to_vec(),
+                    },
+                    name,
+                )
+            }
             Self::Height => {
                 let point = point.trim();
                 let parsed = BodyPoint::parse(model, point).map_err(|e| format!("height objective: {e}"))?;
@@ -70,6 +92,23 @@ impl ObjectiveChoice {
             }
         })
     }
+}
+
+/// Refuses closeness weights that are not one finite number ≥ 0 per DOF, or all 0 (nothing
+/// would be compared).
+fn check_weights(weights: &[f64], dofs: &[String]) -> Result<(), String> {
+    if weights.len() != dofs.len() {
+        return Err(format!("closeness: {} weights for {} DOFs", weights.len(), dofs.len()));
+    }
+    if let Some((name, w)) = dofs.iter().zip(weights).find(|(_, w)| !(w.is_finite() && **w >= 0.0)) {
+        return Err(format!(
+            "closeness: the weight of {name} must be a finite number ≥ 0, got {w}"
+        ));
+    }
+    if weights.iter().all(|w| *w == 0.0) {
+        return Err("closeness: every weight is 0, so no DOF is compared".into());
+    }
+    Ok(())
 }
 
 /// The fatigue models (as `sinew fatigue --model`).
@@ -356,4 +395,64 @@ fn run_model<M: FatigueModel>(
         cancel,
         progress,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gui::app::{KICK_PROJECT, KICK_SOURCE};
+
+    #[test]
+    fn closeness_takes_the_per_dof_weights_and_refuses_bad_ones() {
+        let project = Project::from_json_str(KICK_PROJECT, KICK_SOURCE).expect("the kick");
+        let model = project
+            .resolve_model(std::path::Path::new("."))
+            .expect("the default model");
+        let n = project.dofs.len();
+        let hip = project
+            .dofs
+            .iter()
+            .position(|d| d == "hip_flexion_r")
+            .expect("hip_flexion_r");
+        let mut weights = vec![1.0; n];
+        let (objective, name) = ObjectiveChoice::Closeness
+            .build("", &weights, &project, &model)
+            .expect("all 1");
+        assert_eq!(name, "closeness");
+        assert!(matches!(&objective, Objective::Closeness { weights: w, .. } if *w == vec![1.0; n]));
+        weights[hip] = 3.5;
+        weights[0] = 0.0;
+        let (objective, name) = ObjectiveChoice::Closeness
+            .build("", &weights, &project, &model)
+            .expect("edited");
+        match objective {
+            Objective::Closeness { weights: w, .. } => assert_eq!(w, weights),
+            other => panic!("{other:?}"),
+        }
+        assert!(
+            name.contains("hip_flexion_r=3.5") && name.contains(&format!("{}=0", project.dofs[0])),
+            "{name}"
+        );
+        for bad in [
+            vec![1.0; n - 1],
+            vec![0.0; n],
+            {
+                let mut w = vec![1.0; n];
+                w[hip] = f64::NAN;
+                w
+            },
+            {
+                let mut w = vec![1.0; n];
+                w[hip] = -1.0;
+                w
+            },
+        ] {
+            assert!(
+                ObjectiveChoice::Closeness.build("", &bad, &project, &model).is_err(),
+                "{bad:?}"
+            );
+        }
+        // The other objectives do not look at the weights.
+        assert!(ObjectiveChoice::Effort.build("", &[], &project, &model).is_ok());
+    }
 }

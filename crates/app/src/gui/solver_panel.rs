@@ -55,6 +55,10 @@ pub struct SolverPanel {
     pub objective: ObjectiveChoice,
     /// The height objective's point.
     pub point: String,
+    /// The closeness weights, one per project DOF (M = diag, eqs 36–37).
+    pub closeness_weights: Vec<f64>,
+    /// The project's DOF names (the weights' rows).
+    dof_names: Vec<String>,
     /// Iteration limit of each optimization.
     pub max_iterations: u64,
     /// N of Fatigue ×N.
@@ -75,6 +79,8 @@ impl SolverPanel {
         Self {
             objective: ObjectiveChoice::Effort,
             point: "ankle_r".into(),
+            closeness_weights: vec![1.0; state.project.dofs.len()],
+            dof_names: state.project.dofs.clone(),
             max_iterations: state.settings.max_iterations.clamp(1, 50),
             repetitions: 3,
             rest_seconds: 0.0,
@@ -123,9 +129,12 @@ impl SolverPanel {
         if self.job.is_some() {
             return Err("a solver job runs already".into());
         }
-        let (objective, objective_name) =
-            self.objective
-                .build(&self.point, &state.project, &state.problem.body.model)?;
+        let (objective, objective_name) = self.objective.build(
+            &self.point,
+            &self.closeness_weights,
+            &state.project,
+            &state.problem.body.model,
+        )?;
         let job = OptimizeJob {
             problem: std::sync::Arc::clone(&state.problem),
             start: motion.clone(),
@@ -150,7 +159,9 @@ impl SolverPanel {
             return Err("a solver job runs already".into());
         }
         let model = &state.problem.body.model;
-        let (objective, _) = self.objective.build(&self.point, &state.project, model)?;
+        let (objective, _) = self
+            .objective
+            .build(&self.point, &self.closeness_weights, &state.project, model)?;
         // The tracked point: the height objective's, else ankle_r when the model has it (as
         // `sinew fatigue`).
         let point = match &objective {
@@ -284,6 +295,49 @@ impl SolverPanel {
         })
     }
 
+    /// The closeness weights, one row per DOF, with a reset.
+    fn weights_ui(&mut self, ui: &mut egui::Ui) {
+        if self.closeness_weights.len() != self.dof_names.len() {
+            self.closeness_weights = vec![1.0; self.dof_names.len()];
+        }
+        let changed = self.closeness_weights.iter().filter(|w| **w != 1.0).count();
+        let title = if changed == 0 {
+            "closeness weights (all 1)".to_string()
+        } else {
+            format!("closeness weights ({changed} changed)")
+        };
+        egui::CollapsingHeader::new(title)
+            .id_salt("sinew-closeness-weights")
+            .show(ui, |ui| {
+                ui.label(
+                    RichText::new(
+                        "M = diag(w) in ∫ Δθ · M Δθ dt (eqs 36–37): 0 frees a DOF from the sketch, \
+                         a larger w holds it closer.",
+                    )
+                    .weak(),
+                );
+                if ui.add_enabled(changed > 0, egui::Button::new("all 1")).clicked() {
+                    self.closeness_weights.fill(1.0);
+                }
+                egui::ScrollArea::vertical()
+                    .max_height(220.0)
+                    .id_salt("sinew-closeness-weights-scroll")
+                    .show(ui, |ui| {
+                        egui::Grid::new("sinew-closeness-weights-grid")
+                            .num_columns(2)
+                            .spacing([10.0, 2.0])
+                            .show(ui, |ui| {
+                                for (name, w) in self.dof_names.iter().zip(self.closeness_weights.iter_mut()) {
+                                    let label = ui.label(format!("{name} weight"));
+                                    ui.add(egui::DragValue::new(w).range(0.0..=100.0).speed(0.05))
+                                        .labelled_by(label.id);
+                                    ui.end_row();
+                                }
+                            });
+                    });
+            });
+    }
+
     /// Draws the section; `blocked` says the repair runs (no job may start).
     pub fn show(&mut self, ui: &mut egui::Ui, blocked: bool, epsilon: f64) -> Option<SolverAction> {
         let mut action = None;
@@ -341,6 +395,9 @@ impl SolverPanel {
                         .labelled_by(label.id);
                     ui.end_row();
                 });
+            if self.objective == ObjectiveChoice::Closeness {
+                self.weights_ui(ui);
+            }
         });
         ui.horizontal(|ui| {
             if ui

@@ -382,3 +382,32 @@ fn pointing_at_the_head_names_it_and_a_click_selects_it() {
     harness.run_steps(2);
     assert_eq!(harness.state().app().selected(), None);
 }
+
+#[test]
+fn closeness_weights_are_edited_per_dof_in_the_panel() {
+    let mut harness = harness();
+    harness.step();
+    harness.state_mut().app_mut().solver_panel_mut().objective = ObjectiveChoice::Closeness;
+    harness.run_steps(2);
+    harness.get_by_label("closeness weights (all 1)").click();
+    harness.run_steps(2);
+    harness.get_by_label("hip_flexion_r weight").set_value_accesskit(2.5);
+    harness.run_steps(2);
+    let dofs = harness.state().app().project().dofs.clone();
+    let hip = dofs.iter().position(|d| d == "hip_flexion_r").expect("hip_flexion_r");
+    let weights = harness.state().app().solver_panel().closeness_weights.clone();
+    assert_eq!(weights[hip], 2.5);
+    assert_eq!(weights.iter().filter(|w| **w != 1.0).count(), 1);
+    assert!(harness.query_by_label("closeness weights (1 changed)").is_some());
+    harness.get_by_label("all 1").click();
+    harness.run_steps(2);
+    assert!(
+        harness
+            .state()
+            .app()
+            .solver_panel()
+            .closeness_weights
+            .iter()
+            .all(|w| *w == 1.0)
+    );
+}
