@@ -190,6 +190,14 @@ pub enum FatigueProgress<'a> {
         /// The iterate x (the spline's control points, then t_f), for live displays.
         x: &'a [f64],
     },
+    /// Repetition `repetition` starts with this body: f^N per muscle (model order), the factors
+    /// its repair and optimization use.
+    Body {
+        /// 1-based repetition.
+        repetition: usize,
+        /// f^N per muscle.
+        factors: &'a [f64],
+    },
     /// A repetition is done.
     Repetition(&'a RepetitionReport),
 }
@@ -502,6 +510,10 @@ pub fn fatigue_retarget<M: FatigueModel>(
         let started = Instant::now();
         fatigue.write_factors(&mut factors);
         problem.body.fatigue.copy_from_slice(&factors);
+        progress(&FatigueProgress::Body {
+            repetition: r,
+            factors: &factors,
+        });
         let warm = settings.warm_start && r > 1;
         let start = if warm {
             run.last_motion.clone()

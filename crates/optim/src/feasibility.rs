@@ -28,6 +28,7 @@ const STEP: f64 = 1e-6;
 
 /// A motion feasibility problem: the body, which model coordinates the motion moves, the
 /// contact schedule, the samples and the bounds on x.
+#[derive(Clone)]
 pub struct FeasibilityProblem {
     /// The body.
     pub body: BodySetup,

@@ -26,6 +26,7 @@ use crate::force_sharing::{CrossingPattern, Feasibility};
 pub const EFFORT_WEIGHT: f64 = 1e-6;
 
 /// Everything about the body that the samples share (immutable).
+#[derive(Clone)]
 pub struct BodySetup {
     /// The musculoskeletal model.
     pub model: Model,

@@ -288,6 +288,7 @@ pub fn run(args: FatigueArgs) -> Result<ExitCode, String> {
                     bar.set_message(format!("repetition {repetition}: {what}"));
                 }
             }
+            FatigueProgress::Body { .. } => {}
             FatigueProgress::Repetition(r) => {
                 let line = repetition_line(r, n, point_name.as_deref());
                 match &bar {

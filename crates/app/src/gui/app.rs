@@ -138,6 +138,9 @@ pub struct SinewApp {
     outcome: Option<Outcome>,
     evaluator: Option<ForceEvaluator>,
     requested: Option<u64>,
+    /// The fatigue repetition whose body the colours and K are evaluated with, and its lowest
+    /// f^N (None: the project's body).
+    colour_body: Option<(usize, f64)>,
     forces: Option<MotionForces>,
     forces_at: ForcesAt,
     /// What was clicked in the viewport (shown, with its values, in the side panel).
@@ -232,6 +235,7 @@ impl SinewApp {
             outcome: None,
             evaluator,
             requested: None,
+            colour_body: None,
             forces: None,
             forces_at: ForcesAt::default(),
             selected: None,
@@ -309,6 +313,7 @@ impl SinewApp {
         if self.worker.is_some() || self.solver.running() {
             return;
         }
+        self.fresh_colours(ctx);
         match RepairWorker::start(
             Arc::clone(&self.state.problem),
             self.motion.clone(),
@@ -419,6 +424,7 @@ impl SinewApp {
     fn edit(&mut self, ctx: &egui::Context, command: EditCommand) {
         if command.edits() {
             self.interrupt_repair();
+            self.fresh_colours(ctx);
         }
         let applied = self.editor.apply(command, &mut self.motion);
         if applied.changed {
@@ -491,7 +497,7 @@ impl SinewApp {
         let repairing = self.worker.is_some();
         let begun = self.frame_log.begin_frame(repairing);
         self.poll_worker();
-        self.poll_solver();
+        self.poll_solver(ui.ctx());
         self.poll_forces();
         self.handle_files(ui.ctx());
         if !ui.ctx().egui_wants_keyboard_input() {
@@ -737,6 +743,14 @@ impl SinewApp {
                 ui.label(format!("sample {} of {n}: K =", at.sample + 1));
                 ui.label(RichText::new(format!("{k:.3e} N²·m²")).color(color).monospace());
             });
+            if let Some((r, lowest)) = self.colour_body {
+                ui.label(
+                    RichText::new(format!(
+                        "colours and K: the body of fatigue repetition {r} (lowest f^N {lowest:.4}); an edit or a new solve goes back to the fresh body"
+                    ))
+                    .color(Color32::from_rgb(240, 180, 90)),
+                );
+            }
             let stale = forces.version != self.version;
             if stale {
                 ui.label(RichText::new("(colours of an earlier iterate; updating)").weak());
@@ -1091,18 +1105,31 @@ impl SinewApp {
                 return;
             }
             _ if self.worker.is_some() => Err("the repair runs: wait for it or cancel it".to_string()),
+            _ if self.solver.running() => Err("a solver job runs already".to_string()),
             SolverAction::Optimize => self.solver.start_optimize(&self.state, &self.motion, ctx),
             SolverAction::Fatigue => self.solver.start_fatigue(&self.state, &self.motion, ctx),
         };
+        if started.is_ok() && action == SolverAction::Optimize {
+            self.fresh_colours(ctx);
+        }
         match started {
             Ok(()) => self.set_status("Solving: every iterate is shown as it arrives.", false),
             Err(e) => self.set_status(e, true),
         }
     }
 
-    fn poll_solver(&mut self) {
+    fn poll_solver(&mut self, ctx: &egui::Context) {
         for update in self.solver.poll() {
             match update {
+                SolverUpdate::Body { repetition, factors } => {
+                    let mut problem = (*self.state.problem).clone();
+                    if factors.len() == problem.body.fatigue.len() {
+                        problem.body.fatigue.copy_from_slice(&factors);
+                        self.restart_forces(Arc::new(problem), ctx);
+                        let lowest = factors.iter().copied().fold(1.0, f64::min);
+                        self.colour_body = Some((repetition, lowest));
+                    }
+                }
                 SolverUpdate::Show(x) => {
                     self.apply_motion_vector(&x);
                 }
@@ -1129,16 +1156,30 @@ impl SinewApp {
         self.phases = support_phases(&state.problem);
         self.builder = SceneBuilder::new(&state.problem);
         self.state = state;
-        self.forces = None;
-        self.requested = None;
         self.initial_max_k = None;
         self.version += 1;
-        match ForceEvaluator::start(Arc::clone(&self.state.problem), ctx.clone()) {
+        self.colour_body = None;
+        self.restart_forces(Arc::clone(&self.state.problem), ctx);
+    }
+
+    /// Evaluates the colours and K from now on with `problem`'s body.
+    fn restart_forces(&mut self, problem: Arc<FeasibilityProblem>, ctx: &egui::Context) {
+        self.forces = None;
+        self.requested = None;
+        match ForceEvaluator::start(problem, ctx.clone()) {
             Ok(e) => self.evaluator = Some(e),
             Err(e) => {
                 self.evaluator = None;
                 self.set_status(e, true);
             }
+        }
+    }
+
+    /// Back to the project's (fresh) body for the colours, after a fatigue run showed a tired
+    /// one: an edit or a new solve is about the project's body.
+    fn fresh_colours(&mut self, ctx: &egui::Context) {
+        if self.colour_body.take().is_some() {
+            self.restart_forces(Arc::clone(&self.state.problem), ctx);
         }
     }
 
@@ -1304,6 +1345,11 @@ impl SinewApp {
     /// What was clicked in the viewport.
     pub fn selected(&self) -> Option<Pick> {
         self.selected
+    }
+
+    /// Which fatigue repetition's body the colours are evaluated with, and its lowest f^N.
+    pub fn colour_body(&self) -> Option<(usize, f64)> {
+        self.colour_body
     }
 
     /// The force pass shown (its motion version).

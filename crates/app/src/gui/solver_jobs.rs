@@ -360,6 +360,10 @@ impl FatigueJob {
                     objective: (*stage == Stage::Optimize).then_some(*value),
                     x: x.to_vec(),
                 })),
+                FatigueProgress::Body { repetition, factors } => s.send(SolverEvent::Body {
+                    repetition: *repetition,
+                    factors: factors.to_vec(),
+                }),
                 FatigueProgress::Repetition(r) => s.send(SolverEvent::Repetition((*r).clone())),
             })
         };

@@ -38,6 +38,14 @@ pub enum SolverAction {
 pub enum SolverUpdate {
     /// Show this iterate x (the newest of the poll).
     Show(Vec<f64>),
+    /// The motions shown from now on are performed by this (tired) body: colour and evaluate
+    /// them with it.
+    Body {
+        /// 1-based fatigue repetition.
+        repetition: usize,
+        /// f^N per muscle, model order.
+        factors: Vec<f64>,
+    },
     /// The job ended: the motion to show (when it produced one) and the status bar's line.
     Finished {
         /// The resulting motion.
@@ -224,6 +232,7 @@ impl SolverPanel {
                     self.last = Some(it);
                 }
                 SolverEvent::Repetition(r) => self.repetitions_done.push(r),
+                SolverEvent::Body { repetition, factors } => out.push(SolverUpdate::Body { repetition, factors }),
                 SolverEvent::Finished(result) => {
                     self.job = None;
                     latest = None;

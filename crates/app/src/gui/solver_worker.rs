@@ -38,6 +38,13 @@ pub struct SolverIterate {
 pub enum SolverEvent {
     /// One iterate.
     Iterate(SolverIterate),
+    /// A fatigue repetition starts with this body (f^N per muscle).
+    Body {
+        /// 1-based repetition.
+        repetition: usize,
+        /// f^N per muscle, model order.
+        factors: Vec<f64>,
+    },
     /// A fatigue repetition is done.
     Repetition(RepetitionReport),
     /// The job ended: what it produced, or why it failed.

@@ -411,3 +411,98 @@ fn closeness_weights_are_edited_per_dof_in_the_panel() {
             .all(|w| *w == 1.0)
     );
 }
+
+#[test]
+fn after_a_fatigue_run_the_colours_are_those_of_the_tired_body_until_an_edit() {
+    let mut harness = harness();
+    harness.step();
+    {
+        let panel = harness.state_mut().app_mut().solver_panel_mut();
+        panel.objective = ObjectiveChoice::Effort;
+        panel.repetitions = 2;
+        panel.max_iterations = 1;
+    }
+    harness.step();
+    harness.get_by_label("Fatigue ×2").click_accesskit();
+    assert!(
+        step_until(&mut harness, Duration::from_secs(600), |a| !a.solver_panel().running()),
+        "the fatigue run did not end"
+    );
+    let app = harness.state().app();
+    let Some(JobResult::Fatigue(f)) = app.solver_panel().outcome().cloned() else {
+        panic!("no fatigue outcome: {:?}", app.status());
+    };
+    assert_eq!(f.run.repetitions.len(), 2, "{:?}", app.status());
+    // Repetition 2 was performed by the body tired by repetition 1 (and its rest).
+    let tired = f.run.factors[0].clone();
+    let lowest = tired.iter().copied().fold(1.0, f64::min);
+    assert!(lowest < 1.0, "repetition 1 tired some muscle");
+    let (r, shown_lowest) = app.colour_body().expect("the colours follow the run's body");
+    assert_eq!(r, 2);
+    assert_eq!(shown_lowest, lowest);
+    assert!(
+        harness
+            .query_by_label_contains("colours and K: the body of fatigue repetition 2")
+            .is_some()
+    );
+    wait_for_forces(&mut harness);
+
+    // The colours' f^max are the tired body's, sample by sample: the library's evaluation of the
+    // shown motion with those factors.
+    let app = harness.state().app();
+    let mut problem = (*app_state_problem(app)).clone();
+    problem.body.fatigue.copy_from_slice(&tired);
+    let eval = library_evaluation_of(&problem, app.motion());
+    let forces = app.forces().expect("a force pass");
+    let tired_muscle = tired.iter().position(|f| *f == lowest).expect("the most tired muscle");
+    for (s, base) in forces.samples.iter().zip(&eval.bases) {
+        for (m, (a, b)) in s.max.iter().zip(base.max_forces()).enumerate() {
+            assert!(
+                (a - b).abs() <= 1e-9 * b.abs().max(1.0),
+                "sample at {} s, muscle {m}: {a} vs {b}",
+                s.t
+            );
+        }
+    }
+    let fresh = library_evaluation_of(&app_state_problem(app), app.motion());
+    let (t0, f0) = (
+        forces.samples[0].max[tired_muscle],
+        fresh.bases[0].max_forces()[tired_muscle],
+    );
+    assert!(
+        t0 < f0,
+        "the tired muscle's f^max is below the fresh one's: {t0} vs {f0}"
+    );
+
+    // An edit goes back to the fresh body.
+    let ctx = harness.ctx.clone();
+    harness
+        .state_mut()
+        .app_mut()
+        .command(&ctx, super::keyframe_editor::EditCommand::Add { u: 0.5 });
+    harness.run_steps(2);
+    assert_eq!(harness.state().app().colour_body(), None);
+    wait_for_forces(&mut harness);
+    let app = harness.state().app();
+    let fresh = library_evaluation_of(&app_state_problem(app), app.motion());
+    let forces = app.forces().expect("a force pass");
+    assert!((forces.samples[0].max[tired_muscle] - fresh.bases[0].max_forces()[tired_muscle]).abs() < 1e-9);
+}
+
+/// The app's problem.
+fn app_state_problem(app: &super::app::SinewApp) -> std::sync::Arc<sinew_optim::feasibility::FeasibilityProblem> {
+    std::sync::Arc::clone(&app.state().problem)
+}
+
+/// The library's evaluation of `motion` on `problem` (snapshots kept).
+fn library_evaluation_of(
+    problem: &sinew_optim::feasibility::FeasibilityProblem,
+    motion: &sinew_optim::motion::SplineMotion,
+) -> Evaluation {
+    let mut ws = SampleWorkspace::new(&problem.body);
+    let mut eval = Evaluation::default();
+    problem
+        .evaluate_samples(motion, &mut ws, true, &mut eval)
+        .expect("the library evaluates the motion");
+    eval
+}
