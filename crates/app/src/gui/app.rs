@@ -28,7 +28,7 @@ use super::renderer::{self, Uniforms, ViewportCallback};
 use super::scene::{ARROW_METRES_PER_UNIT, ARROW_MIN_TAU, SceneBuilder, SceneOptions, TAU_EXT, coordinates_at};
 use super::solver_panel::{SolverAction, SolverPanel, SolverUpdate};
 use super::timeline::{self, TimelineView};
-use super::worker::{RepairWorker, WorkerEvent};
+use super::worker::{RepairWorker, WorkerEvent, start_repair};
 use crate::report::evaluation::{SupportPhase, support_phases};
 
 /// The kick example (assets/motions/kick.sinew.json), built into the binary so that `sinew`
@@ -314,7 +314,7 @@ impl SinewApp {
             return;
         }
         self.fresh_colours(ctx);
-        match RepairWorker::start(
+        match start_repair(
             Arc::clone(&self.state.problem),
             self.motion.clone(),
             self.state.settings.clone(),

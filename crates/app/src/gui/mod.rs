@@ -44,6 +44,7 @@ pub mod solver_panel;
 pub mod solver_worker;
 pub mod timeline;
 pub mod worker;
+pub mod worker_thread;
 
 #[cfg(test)]
 mod test_harness;

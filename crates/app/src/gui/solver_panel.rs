@@ -11,7 +11,7 @@ use sinew_optim::objective::{BodyPoint, Objective};
 
 use super::app::AppState;
 use super::solver_jobs::{FatigueJob, FatigueModelChoice, JobResult, ObjectiveChoice, OptimizeJob};
-use super::solver_worker::{SolverEvent, SolverIterate, SolverWorker};
+use super::solver_worker::{SolverEvent, SolverIterate, SolverWorker, start_job};
 
 /// Which job runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -151,7 +151,7 @@ impl SolverPanel {
             repair: state.settings.clone(),
             max_iterations: self.max_iterations.max(1),
         };
-        let worker = SolverWorker::start("sinew-optimize", job.into_job(), ctx.clone())?;
+        let worker = start_job("sinew-optimize", job.into_job(), ctx.clone())?;
         self.begin(JobKind::Optimize, worker);
         Ok(())
     }
@@ -194,7 +194,7 @@ impl SolverPanel {
             fatigue_model: self.fatigue_model,
             settings,
         };
-        let worker = SolverWorker::start("sinew-fatigue", job.into_job(), ctx.clone())?;
+        let worker = start_job("sinew-fatigue", job.into_job(), ctx.clone())?;
         self.begin(JobKind::Fatigue, worker);
         self.repetitions_done.clear();
         Ok(())
