@@ -118,14 +118,18 @@ impl SoFrame {
 }
 
 fn settings() -> DefaultSettings<f64> {
-    // Iterative refinement (on by default) is needed: without it the trunk block stalls
-    // (InsufficientProgress) on real walking frames.
+    // Iterative refinement is needed: without it the trunk block stalls (InsufficientProgress)
+    // on real walking frames. Two refinement steps (Clarabel's default is up to ten) and gap
+    // tolerances of 1e-8 (were 1e-9): 427 → 352 µs per frame (`cargo bench --bench
+    // static_optimization`), with the reference frames' figures against OpenSim unchanged
+    // (objective −0.0119 %, |ΔF| ≤ 1.465 N; |R F − τ| 1.6e-12).
     DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
-        .tol_gap_abs(1e-9)
-        .tol_gap_rel(1e-9)
+        .iterative_refinement_max_iter(2)
+        .tol_gap_abs(1e-8)
+        .tol_gap_rel(1e-8)
         .tol_feas(1e-10)
         .max_iter(100)
         .build()
