@@ -39,13 +39,28 @@ fn parse_scale(text: &str) -> Result<(String, f64), String> {
 
 impl MuscleEditArgs {
     /// Appends the edits to `project.muscle_edits` after checking each names a muscle or a
-    /// muscle group of `model` (an error names the option and the target).
-    pub fn apply(&self, project: &mut Project, model: &Model) -> Result<(), String> {
+    /// muscle group of `model` (an error names the option and the target). Returns a note for
+    /// each target the project already edits (the factors multiply: `--scale X=0.9` on a project
+    /// that stores X × 0.9 gives 0.81), for the terminal.
+    pub fn apply(&self, project: &mut Project, model: &Model) -> Result<Vec<String>, String> {
         let known = |t: &str| model.muscle_index(t).is_some() || model.group(t).is_some();
+        let stored: Vec<MuscleEditSpec> = project.muscle_edits.clone();
+        let mut notes = Vec::new();
+        let mut note = |option: &str, target: &str, factor: f64| {
+            let already: Vec<f64> = stored.iter().filter(|e| e.target == target).map(|e| e.scale).collect();
+            if !already.is_empty() {
+                let before: f64 = already.iter().product();
+                notes.push(format!(
+                    "note: {option} {target}: the project already scales {target} by {before}; the factors multiply (now {})",
+                    before * factor
+                ));
+            }
+        };
         for target in &self.remove {
             if !known(target) {
                 return Err(unknown("--remove", target, model));
             }
+            note("--remove", target, 0.0);
             project.muscle_edits.push(MuscleEditSpec {
                 target: target.clone(),
                 scale: 0.0,
@@ -55,12 +70,13 @@ impl MuscleEditArgs {
             if !known(target) {
                 return Err(unknown("--scale", target, model));
             }
+            note("--scale", target, *factor);
             project.muscle_edits.push(MuscleEditSpec {
                 target: target.clone(),
                 scale: *factor,
             });
         }
-        Ok(())
+        Ok(notes)
     }
 }
 
@@ -90,5 +106,39 @@ mod tests {
         assert!(parse_scale("vasti_r=half").is_err());
         assert!(parse_scale("vasti_r=-1").is_err());
         assert!(parse_scale("vasti_r=inf").is_err());
+    }
+
+    #[test]
+    fn an_edit_of_a_target_the_project_already_edits_is_noted_and_multiplies() {
+        let model = sinew_core::default_model::default_model();
+        let group = model.groups.first().expect("a muscle group").name.clone();
+        let mut project = Project::from_json_str(
+            include_str!("../../../../assets/motions/kick.sinew.json"),
+            "kick.sinew.json",
+        )
+        .expect("the kick");
+        project.muscle_edits = vec![MuscleEditSpec {
+            target: group.clone(),
+            scale: 0.9,
+        }];
+        let args = MuscleEditArgs {
+            remove: Vec::new(),
+            scale: vec![(group.clone(), 0.5)],
+        };
+        let notes = args.apply(&mut project, &model).expect("a known group");
+        assert_eq!(notes.len(), 1, "{notes:?}");
+        assert!(
+            notes[0].contains("already scales") && notes[0].contains("now 0.45"),
+            "{}",
+            notes[0]
+        );
+        assert_eq!(project.muscle_edits.len(), 2);
+        // A target the project does not edit: no note.
+        let other = model.muscles[0].name.clone();
+        let args = MuscleEditArgs {
+            remove: vec![other],
+            scale: Vec::new(),
+        };
+        assert!(args.apply(&mut project, &model).expect("a known muscle").is_empty());
     }
 }

@@ -27,7 +27,9 @@ pub fn load_project(
     overrides: SolverOverrides,
 ) -> Result<(Project, Model), String> {
     let (mut project, model) = Project::load_with_model(path).map_err(|e| e.to_string())?;
-    edits.apply(&mut project, &model)?;
+    for note in edits.apply(&mut project, &model)? {
+        eprintln!("{note}");
+    }
     if let Some(n) = overrides.samples {
         project.solver.n_samples = n;
     }
