@@ -39,11 +39,10 @@ use sinew_muscle::fatigue::{FatigueModel, MuscleFatigue, PhFatigue, ThreeCompart
 use sinew_optim::fatigue_retarget::{
     FatigueProgress, FatigueRun, FatigueSettings, ProgressFn, RepetitionReport, Stage, fatigue_retarget,
 };
-use sinew_optim::feasibility::{Evaluation, FeasibilityProblem};
+use sinew_optim::feasibility::FeasibilityProblem;
 use sinew_optim::motion::SplineMotion;
 use sinew_optim::objective::{BodyPoint, Objective};
 use sinew_optim::project::{Project, RunReport, base_dir};
-use sinew_optim::sample::SampleWorkspace;
 
 use super::muscle_edit_args::MuscleEditArgs;
 use super::optimize::build_objective;
@@ -244,7 +243,7 @@ pub fn run(args: FatigueArgs) -> Result<ExitCode, String> {
         keep_feasible_optimum: !args.always_optimize,
     };
     settings.check()?;
-    let initial_max_k = max_k(&problem, &original)?;
+    let initial_max_k = problem.evaluate_once(&original)?.max_k();
     eprintln!(
         "fatigue: {} × {} with the {} model, {} s rest, objective {}: {} DOFs × {} control points + t_f, {} samples, \
          ε = {}, {} start",
@@ -430,14 +429,6 @@ fn run_model<M: FatigueModel>(
     )
 }
 
-fn max_k(problem: &FeasibilityProblem, motion: &SplineMotion) -> Result<f64, String> {
-    let mut ws = SampleWorkspace::new(&problem.body);
-    let mut scratch = SampleWorkspace::new(&problem.body);
-    let mut eval = Evaluation::default();
-    problem.evaluate(motion, &mut ws, &mut scratch, false, &mut eval)?;
-    Ok(eval.max_k())
-}
-
 /// f^N per muscle: fresh at time 0, then at the end of each repetition's rest.
 fn fatigue_storage(problem: &FeasibilityProblem, run: &FatigueRun) -> Result<Storage, String> {
     let labels = problem.body.model.muscles.iter().map(|m| m.name.clone()).collect();
@@ -473,10 +464,7 @@ fn write_last_project(
     let (first, last) = (&run.repetitions[0], &run.repetitions[run.repetitions.len() - 1]);
     // K per sample of the last motion by the body that performed it (the problem still holds
     // that repetition's fatigue factors).
-    let mut ws = SampleWorkspace::new(&problem.body);
-    let mut scratch = SampleWorkspace::new(&problem.body);
-    let mut eval = Evaluation::default();
-    problem.evaluate(&run.last_motion, &mut ws, &mut scratch, false, &mut eval)?;
+    let eval = problem.evaluate_once(&run.last_motion)?;
     out.set_motion(&run.last_motion)?;
     out.set_planted(&problem.planted);
     out.results = Some(RunReport {

@@ -37,7 +37,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use sinew_core::Model;
 use sinew_core::atomic_write::write_atomic;
-use sinew_optim::feasibility::{Evaluation, FeasibilityProblem};
+use sinew_optim::feasibility::FeasibilityProblem;
 use sinew_optim::motion::SplineMotion;
 use sinew_optim::objective::{BodyPoint, Objective};
 use sinew_optim::project::{Project, RunReport, base_dir};
@@ -201,15 +201,6 @@ fn show(progress: &Option<ProgressBar>, line: String) {
     }
 }
 
-/// K at every sample of `motion`.
-fn evaluate_k(problem: &FeasibilityProblem, motion: &SplineMotion) -> Result<Evaluation, String> {
-    let mut ws = SampleWorkspace::new(&problem.body);
-    let mut scratch = SampleWorkspace::new(&problem.body);
-    let mut eval = Evaluation::default();
-    problem.evaluate(motion, &mut ws, &mut scratch, false, &mut eval)?;
-    Ok(eval)
-}
-
 /// Runs the optimization: `Ok(0)` when the result is feasible, `Ok(2)` when not (both files
 /// written).
 pub fn run(args: OptimizeArgs) -> Result<ExitCode, String> {
@@ -238,7 +229,7 @@ pub fn run(args: OptimizeArgs) -> Result<ExitCode, String> {
         problem.n_samples,
     );
 
-    let initial_max_k = evaluate_k(&problem, &input_motion)?.max_k();
+    let initial_max_k = problem.evaluate_once(&input_motion)?.max_k();
     let progress = progress_bar();
     let mut motion = input_motion.clone();
     let mut repair_iterations = None;
@@ -362,7 +353,7 @@ pub fn run(args: OptimizeArgs) -> Result<ExitCode, String> {
             }
             None => ("the start motion".to_string(), motion.clone()),
         };
-        let eval = evaluate_k(&problem, &candidate)?;
+        let eval = problem.evaluate_once(&candidate)?;
         if eval.max_k() <= epsilon {
             let mut ws = SampleWorkspace::new(&problem.body);
             let j = objective.evaluate(&problem, &candidate, &mut ws, None)?;

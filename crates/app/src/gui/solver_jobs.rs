@@ -216,15 +216,6 @@ pub enum JobResult {
     Fatigue(FatigueOutcome),
 }
 
-/// K at every sample of `motion`.
-pub fn evaluate_k(problem: &FeasibilityProblem, motion: &SplineMotion) -> Result<Evaluation, String> {
-    let mut ws = SampleWorkspace::new(&problem.body);
-    let mut scratch = SampleWorkspace::new(&problem.body);
-    let mut eval = Evaluation::default();
-    problem.evaluate(motion, &mut ws, &mut scratch, false, &mut eval)?;
-    Ok(eval)
-}
-
 impl OptimizeJob {
     /// The job for the solver thread.
     pub fn into_job(self) -> Job {
@@ -235,7 +226,7 @@ impl OptimizeJob {
         let t0 = Instant::now();
         let problem = &*self.problem;
         let epsilon = self.repair.epsilon;
-        let initial_max_k = evaluate_k(problem, &self.start)?.max_k();
+        let initial_max_k = problem.evaluate_once(&self.start)?.max_k();
         let mut motion = self.start.clone();
         let mut repair_iterations = None;
         if initial_max_k > epsilon {

@@ -17,7 +17,7 @@ use sinew_optim::sample::SampleWorkspace;
 use super::app::{AppState, KICK_PROJECT, KICK_SOURCE};
 use super::picking::Pick;
 use super::plots::{K_FLOOR, fatigue_series, force_share_series, k_log_series, k_series, zmp_series};
-use super::solver_jobs::{JobResult, ObjectiveChoice, evaluate_k};
+use super::solver_jobs::{JobResult, ObjectiveChoice};
 use super::test_harness::{Host, harness_with, step_until};
 
 /// Samples of the tests' kick.
@@ -128,7 +128,7 @@ fn optimize_effort_after_a_repair_lowers_the_objective_within_epsilon() {
     assert_eq!(app.motion(), &o.motion);
     assert_ne!(app.motion(), &repaired, "the displayed motion changed");
     let state = app.state();
-    let k = evaluate_k(&state.problem, app.motion()).unwrap().max_k();
+    let k = state.problem.evaluate_once(app.motion()).unwrap().max_k();
     assert!(
         k <= app.epsilon() && close(k, o.final_max_k, 1e-9),
         "{k} vs {}",
