@@ -294,12 +294,34 @@ mod tests {
             .unwrap_or_else(|| panic!("no body {name}"))
     }
 
+    /// Moves the origin of `body` toward `target` with the default settings.
+    fn drag_origin(
+        model: &Model,
+        kin: &mut KinematicsData,
+        q: &mut [f64],
+        body: usize,
+        target: DVec3,
+        free: &[usize],
+    ) -> PointIkResult {
+        let point = BodyPoint {
+            body,
+            local: DVec3::ZERO,
+        };
+        solve_point_ik(model, kin, q, point, target, free, PointIkSettings::default())
+    }
+
+    /// Whether coordinate `c`'s value lies in its range.
+    fn in_range(model: &Model, q: &[f64], c: usize) -> bool {
+        let (lo, hi) = range(model, c);
+        q[c] >= lo - 1e-12 && q[c] <= hi + 1e-12
+    }
+
     #[test]
     fn a_reachable_foot_target_is_reached_by_the_leg_alone() {
         let model = default_model();
         let mut kin = KinematicsData::new(&model);
-        let calcn = body(&model, "foot_r");
-        let free = chain_coordinates(&model, calcn);
+        let foot = body(&model, "foot_r");
+        let free = chain_coordinates(&model, foot);
         for name in ["hip_flexion_r", "knee_angle_r", "ankle_angle_r"] {
             assert!(free.contains(&index(&model, name)), "{name} moves the right foot");
         }
@@ -311,35 +333,19 @@ mod tests {
         posed[index(&model, "hip_flexion_r")] = 40f64.to_radians();
         posed[index(&model, "knee_angle_r")] = -50f64.to_radians();
         update_kinematics(&model, &mut kin, &posed);
-        let target = kin.point(calcn, DVec3::ZERO);
+        let target = kin.point(foot, DVec3::ZERO);
 
         let start = model.default_coordinates();
         let mut q = start.clone();
-        let result = solve_point_ik(
-            &model,
-            &mut kin,
-            &mut q,
-            BodyPoint {
-                body: calcn,
-                local: DVec3::ZERO,
-            },
-            target,
-            &free,
-            PointIkSettings::default(),
-        );
+        let result = drag_origin(&model, &mut kin, &mut q, foot, target, &free);
         assert!(result.error <= 1e-4, "{result:?}");
         update_kinematics(&model, &mut kin, &q);
-        assert!((kin.point(calcn, DVec3::ZERO) - target).length() <= 1e-4);
+        assert!((kin.point(foot, DVec3::ZERO) - target).length() <= 1e-4);
         for (c, (a, b)) in q.iter().zip(&start).enumerate() {
             if !free.contains(&c) {
                 assert_eq!(a, b, "{} is not in the chain and stays", model.coordinates[c].name);
             }
-            let r = model.coordinates[c].range;
-            assert!(
-                *a >= r[0].min(r[1]) - 1e-12 && *a <= r[0].max(r[1]) + 1e-12,
-                "{} in range",
-                model.coordinates[c].name
-            );
+            assert!(in_range(&model, &q, c), "{} in range", model.coordinates[c].name);
         }
     }
 
@@ -347,33 +353,21 @@ mod tests {
     fn an_unreachable_target_ends_as_close_as_the_ranges_allow() {
         let model = default_model();
         let mut kin = KinematicsData::new(&model);
-        let calcn = body(&model, "foot_r");
-        let free = chain_coordinates(&model, calcn);
+        let foot = body(&model, "foot_r");
+        let free = chain_coordinates(&model, foot);
         let q0 = model.default_coordinates();
         update_kinematics(&model, &mut kin, &q0);
-        let start = kin.point(calcn, DVec3::ZERO);
+        let start = kin.point(foot, DVec3::ZERO);
         let initial = 3.0;
         // Three metres in front of the foot: the leg cannot reach it.
         let target = start + DVec3::new(initial, 0.0, 0.0);
         let mut q = q0.clone();
-        let result = solve_point_ik(
-            &model,
-            &mut kin,
-            &mut q,
-            BodyPoint {
-                body: calcn,
-                local: DVec3::ZERO,
-            },
-            target,
-            &free,
-            PointIkSettings::default(),
-        );
+        let result = drag_origin(&model, &mut kin, &mut q, foot, target, &free);
         assert!(result.error < initial - 0.3, "moved toward it: {result:?}");
         assert!(result.error > 2.0, "but cannot get there: {result:?}");
         // Every coordinate within its range, the hip flexed forward (toward +x).
         for &c in &free {
-            let r = model.coordinates[c].range;
-            assert!(q[c] >= r[0].min(r[1]) - 1e-12 && q[c] <= r[0].max(r[1]) + 1e-12);
+            assert!(in_range(&model, &q, c), "{} in range", model.coordinates[c].name);
         }
         assert!(
             q[index(&model, "hip_flexion_r")] > 0.5,
@@ -392,18 +386,7 @@ mod tests {
         let mut q = model.default_coordinates();
         update_kinematics(&model, &mut kin, &q);
         let target = kin.point(pelvis, DVec3::ZERO) + DVec3::new(0.1, -0.05, 0.02);
-        let result = solve_point_ik(
-            &model,
-            &mut kin,
-            &mut q,
-            BodyPoint {
-                body: pelvis,
-                local: DVec3::ZERO,
-            },
-            target,
-            &free,
-            PointIkSettings::default(),
-        );
+        let result = drag_origin(&model, &mut kin, &mut q, pelvis, target, &free);
         assert!(result.error <= 1e-4, "{result:?}");
     }
 }

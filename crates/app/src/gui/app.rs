@@ -21,7 +21,7 @@ use super::forces::{AT_MAX_SHARE, ForceEvaluator, ForcesAt, MotionForces};
 use super::frame_log::FrameLog;
 use super::keyframe_editor::{DofSlider, EditCommand, KeyframeEditor};
 use super::muscle_groups::MuscleGroupPanel;
-use super::picking::{Pick, describe, pick};
+use super::picking::{Pick, describe, force_unit, pick};
 use super::plots::{self, PlotPanel, PlotView};
 use super::pose_drag::PoseDrag;
 use super::renderer::{self, Uniforms, ViewportCallback};
@@ -767,10 +767,7 @@ impl SinewApp {
                 .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()));
             match largest {
                 Some((c, &t)) if t.abs() >= 1e-3 => {
-                    let unit = match coordinates[c].motion_type {
-                        sinew_core::model::MotionType::Translational => "N",
-                        _ => "N·m",
-                    };
+                    let unit = force_unit(&coordinates[c]);
                     ui.label(format!("largest τ_ext: {} {t:+.2} {unit}", coordinates[c].name));
                 }
                 _ => {
@@ -960,21 +957,20 @@ impl SinewApp {
             self.options,
         );
         let com = scene.com;
-        // What is under the pointer (and, on a click, the selection).
-        let picked = response.hover_pos().filter(|_| !response.dragged()).and_then(|pos| {
-            let x = (pos.x - rect.left()) / rect.width().max(1.0) * 2.0 - 1.0;
-            let y = 1.0 - (pos.y - rect.top()) / rect.height().max(1.0) * 2.0;
-            let (origin, direction) = self.camera.ray(x, y, aspect);
-            pick(&scene.instances, origin, direction).and_then(|(i, _)| scene.labels.get(i).copied())
-        });
-        if response.clicked() {
-            self.selected = picked;
-        }
+        // The camera ray through a pointer position.
         let ray_at = |camera: &OrbitCamera, pos: egui::Pos2| {
             let x = (pos.x - rect.left()) / rect.width().max(1.0) * 2.0 - 1.0;
             let y = 1.0 - (pos.y - rect.top()) / rect.height().max(1.0) * 2.0;
             camera.ray(x, y, aspect)
         };
+        // What is under the pointer (and, on a click, the selection).
+        let picked = response.hover_pos().filter(|_| !response.dragged()).and_then(|pos| {
+            let (origin, direction) = ray_at(&self.camera, pos);
+            pick(&scene.instances, origin, direction).and_then(|(i, _)| scene.labels.get(i).copied())
+        });
+        if response.clicked() {
+            self.selected = picked;
+        }
         // ctrl-drag on a segment poses the selected keyframe.
         let mut pose_edit = None;
         if posing && self.pose_drag.is_none() && response.drag_started_by(egui::PointerButton::Primary) {
@@ -1105,7 +1101,6 @@ impl SinewApp {
                 return;
             }
             _ if self.worker.is_some() => Err("the repair runs: wait for it or cancel it".to_string()),
-            _ if self.solver.running() => Err("a solver job runs already".to_string()),
             SolverAction::Optimize => self.solver.start_optimize(&self.state, &self.motion, ctx),
             SolverAction::Fatigue => self.solver.start_fatigue(&self.state, &self.motion, ctx),
         };

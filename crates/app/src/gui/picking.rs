@@ -5,7 +5,7 @@
 
 use glam::{DVec3, Vec3};
 use sinew_core::Model;
-use sinew_core::model::MotionType;
+use sinew_core::model::{Coordinate, MotionType};
 
 use super::forces::{AT_MAX_SHARE, ForcesAt};
 use super::scene::Instance;
@@ -74,6 +74,15 @@ fn hit(inst: &Instance, origin: Vec3, direction: Vec3) -> Option<f32> {
     (r > 0.0 && miss <= r && t.is_finite()).then(|| (t - (r * r - miss * miss).max(0.0).sqrt()).max(0.0))
 }
 
+/// The unit of a coordinate's generalized force: N along a translation, N·m otherwise.
+pub fn force_unit(coordinate: &Coordinate) -> &'static str {
+    if coordinate.motion_type == MotionType::Translational {
+        "N"
+    } else {
+        "N·m"
+    }
+}
+
 /// What the viewport says about a picked thing: its name and its values at the playhead (`q`:
 /// every model coordinate; `forces`: the muscle forces there, when computed; `com`: the centre
 /// of mass). Indices out of range (a stale pick after the model changed) say so.
@@ -136,11 +145,7 @@ pub fn describe(pick: Pick, model: &Model, q: &[f64], forces: Option<&ForcesAt>,
         },
         Pick::TauExt(c) => match (model.coordinates.get(c), forces.and_then(|f| f.tau_ext.get(c))) {
             (Some(coordinate), Some(t)) => {
-                let unit = if coordinate.motion_type == MotionType::Translational {
-                    "N"
-                } else {
-                    "N·m"
-                };
+                let unit = force_unit(coordinate);
                 format!(
                     "τ_ext at {}: {t:+.2} {unit} that the muscles cannot supply",
                     coordinate.name
@@ -219,11 +224,8 @@ mod tests {
 
     #[test]
     fn a_description_names_the_thing_and_gives_its_values_at_the_playhead() {
-        use super::super::app::{KICK_PROJECT, KICK_SOURCE};
-        let project = sinew_optim::project::Project::from_json_str(KICK_PROJECT, KICK_SOURCE).expect("the kick");
-        let model = project
-            .resolve_model(std::path::Path::new("."))
-            .expect("the default model");
+        let state = super::super::app::AppState::kick().expect("the kick");
+        let model = state.problem.body.model.clone();
         let mut q = model.default_coordinates();
         let hip = model
             .coordinates

@@ -124,21 +124,19 @@ impl PoseDrag {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gui::app::{KICK_PROJECT, KICK_SOURCE};
+    use crate::gui::app::AppState;
 
-    fn kick() -> (FeasibilityProblem, Vec<f64>) {
-        let project = sinew_optim::project::Project::from_json_str(KICK_PROJECT, KICK_SOURCE).expect("the kick");
-        let model = project
-            .resolve_model(std::path::Path::new("."))
-            .expect("the default model");
-        let (problem, _) = project.to_problem(model).expect("the kick's problem");
-        let last = &project.keyframes.last().expect("keyframes").values;
-        let pose = project
+    /// The kick's problem and its last keyframe's pose (motion order).
+    fn kick() -> (std::sync::Arc<FeasibilityProblem>, Vec<f64>) {
+        let state = AppState::kick().expect("the kick");
+        let last = &state.project.keyframes.last().expect("keyframes").values;
+        let pose = state
+            .project
             .dofs
             .iter()
             .map(|name| *last.get(name).expect("a value per DOF"))
             .collect();
-        (problem, pose)
+        (state.problem, pose)
     }
 
     #[test]

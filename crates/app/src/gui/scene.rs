@@ -650,18 +650,14 @@ mod tests {
         assert!(!pts.contains(&(0.5, 0.5)));
     }
 
-    /// The kick's problem (the project's model and DOFs).
-    fn kick_problem() -> FeasibilityProblem {
-        use super::super::app::{KICK_PROJECT, KICK_SOURCE};
-        let project = sinew_optim::project::Project::from_json_str(KICK_PROJECT, KICK_SOURCE).expect("the kick loads");
-        let model = project
-            .resolve_model(std::path::Path::new("."))
-            .expect("the default model");
-        project.to_problem(model).expect("the kick's problem").0
-    }
-
-    /// The instances a τ_ext vector adds to the scene at the kick's first pose.
-    fn arrow_instances(builder: &mut SceneBuilder, problem: &FeasibilityProblem, tau: &[f64]) -> Vec<Instance> {
+    /// The instances a τ_ext vector draws at the default pose, with the arrows on or off and
+    /// nothing else drawn.
+    fn arrow_instances(
+        builder: &mut SceneBuilder,
+        problem: &FeasibilityProblem,
+        tau: &[f64],
+        torques: bool,
+    ) -> Vec<Instance> {
         let model = &problem.body.model;
         let q = model.default_coordinates();
         let forces = ForcesAt {
@@ -672,7 +668,7 @@ mod tests {
             muscles: false,
             bones: false,
             markers: false,
-            torques: true,
+            torques,
         };
         builder
             .build(model, &problem.body.plan, &q, Some(&forces), (true, false), only)
@@ -682,7 +678,7 @@ mod tests {
 
     #[test]
     fn tau_ext_arrows_point_along_the_joint_axis_with_a_length_proportional_to_the_torque() {
-        let problem = kick_problem();
+        let problem = super::super::app::AppState::kick().expect("the kick").problem;
         let model = &problem.body.model;
         let mut builder = SceneBuilder::new(&problem);
         let n = model.coordinates.len();
@@ -691,11 +687,11 @@ mod tests {
             .iter()
             .position(|c| c.name == "knee_angle_r")
             .expect("a right knee");
-        assert!(arrow_instances(&mut builder, &problem, &vec![0.0; n]).is_empty());
+        assert!(arrow_instances(&mut builder, &problem, &vec![0.0; n], true).is_empty());
         let mut tau = vec![0.0; n];
         tau[knee] = 0.4 * ARROW_MIN_TAU;
         assert!(
-            arrow_instances(&mut builder, &problem, &tau).is_empty(),
+            arrow_instances(&mut builder, &problem, &tau, true).is_empty(),
             "below the threshold"
         );
 
@@ -711,7 +707,7 @@ mod tests {
 
         for t in [20.0, -20.0, 1000.0] {
             tau[knee] = t;
-            let arrow = arrow_instances(&mut builder, &problem, &tau);
+            let arrow = arrow_instances(&mut builder, &problem, &tau, true);
             assert_eq!(arrow.len(), 2, "a shaft and a head for τ = {t}");
             let start = DVec3::new(arrow[0].a[0] as f64, arrow[0].a[1] as f64, arrow[0].a[2] as f64);
             let tip = DVec3::new(arrow[1].b[0] as f64, arrow[1].b[1] as f64, arrow[1].b[2] as f64);
@@ -733,17 +729,6 @@ mod tests {
             assert_eq!(arrow[1].b[3], 0.0, "the head tapers to a point");
         }
         // Switched off, nothing.
-        let forces = ForcesAt {
-            tau_ext: tau.clone(),
-            ..ForcesAt::default()
-        };
-        let off = SceneOptions {
-            muscles: false,
-            bones: false,
-            markers: false,
-            torques: false,
-        };
-        let s = builder.build(model, &problem.body.plan, &q, Some(&forces), (true, false), off);
-        assert!(s.instances.is_empty());
+        assert!(arrow_instances(&mut builder, &problem, &tau, false).is_empty());
     }
 }

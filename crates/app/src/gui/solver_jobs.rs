@@ -395,14 +395,12 @@ fn run_model<M: FatigueModel>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gui::app::{KICK_PROJECT, KICK_SOURCE};
+    use crate::gui::app::AppState;
 
     #[test]
     fn closeness_takes_the_per_dof_weights_and_refuses_bad_ones() {
-        let project = Project::from_json_str(KICK_PROJECT, KICK_SOURCE).expect("the kick");
-        let model = project
-            .resolve_model(std::path::Path::new("."))
-            .expect("the default model");
+        let state = AppState::kick().expect("the kick");
+        let (project, model) = (&state.project, &state.problem.body.model);
         let n = project.dofs.len();
         let hip = project
             .dofs
@@ -411,14 +409,14 @@ mod tests {
             .expect("hip_flexion_r");
         let mut weights = vec![1.0; n];
         let (objective, name) = ObjectiveChoice::Closeness
-            .build("", &weights, &project, &model)
+            .build("", &weights, project, model)
             .expect("all 1");
         assert_eq!(name, "closeness");
         assert!(matches!(&objective, Objective::Closeness { weights: w, .. } if *w == vec![1.0; n]));
         weights[hip] = 3.5;
         weights[0] = 0.0;
         let (objective, name) = ObjectiveChoice::Closeness
-            .build("", &weights, &project, &model)
+            .build("", &weights, project, model)
             .expect("edited");
         match objective {
             Objective::Closeness { weights: w, .. } => assert_eq!(w, weights),
@@ -443,11 +441,11 @@ mod tests {
             },
         ] {
             assert!(
-                ObjectiveChoice::Closeness.build("", &bad, &project, &model).is_err(),
+                ObjectiveChoice::Closeness.build("", &bad, project, model).is_err(),
                 "{bad:?}"
             );
         }
         // The other objectives do not look at the weights.
-        assert!(ObjectiveChoice::Effort.build("", &[], &project, &model).is_ok());
+        assert!(ObjectiveChoice::Effort.build("", &[], project, model).is_ok());
     }
 }

@@ -594,7 +594,9 @@ fn ctrl_dragging_the_right_foot_poses_the_selected_keyframe_as_one_undo_step() {
     let model = harness.state().app().model().clone();
     let dofs = harness.state().app().project().dofs.clone();
     let foot = model.bodies.iter().position(|b| b.name == "foot_r").expect("foot_r");
-    let foot_segment = |app: &SinewApp| {
+    // ctrl-drags the right foot 40 points down from where it is drawn now.
+    let ctrl_drag_foot_down = |harness: &mut Harness<'_, Host>| {
+        let app = harness.state().app();
         let scene = app.scene();
         let i = scene
             .labels
@@ -602,22 +604,18 @@ fn ctrl_dragging_the_right_foot_poses_the_selected_keyframe_as_one_undo_step() {
             .position(|l| *l == super::picking::Pick::Segment(foot))
             .expect("the right foot is drawn");
         let c = scene.instances[i];
-        0.5 * (glam::Vec3::new(c.a[0], c.a[1], c.a[2]) + glam::Vec3::new(c.b[0], c.b[1], c.b[2]))
+        let mid = 0.5 * (glam::Vec3::new(c.a[0], c.a[1], c.a[2]) + glam::Vec3::new(c.b[0], c.b[1], c.b[2]));
+        let from = app.screen_position(mid).expect("the foot is in view");
+        harness.event(egui::Event::ModifiersChanged(egui::Modifiers::COMMAND));
+        pointer_drag(harness, from, from + egui::vec2(0.0, 40.0), 6);
+        harness.event(egui::Event::ModifiersChanged(egui::Modifiers::NONE));
+        harness.run_steps(2);
     };
 
     // Without a selected keyframe, a ctrl-drag says what to do and changes nothing.
     harness.state_mut().app_mut().set_time(1.0);
     harness.run_steps(2);
-    let from = harness
-        .state()
-        .app()
-        .screen_position(foot_segment(harness.state().app()))
-        .expect("the foot is in view");
-    let to = from + egui::vec2(0.0, 40.0);
-    harness.event(egui::Event::ModifiersChanged(egui::Modifiers::COMMAND));
-    pointer_drag(&mut harness, from, to, 6);
-    harness.event(egui::Event::ModifiersChanged(egui::Modifiers::NONE));
-    harness.run_steps(2);
+    ctrl_drag_foot_down(&mut harness);
     assert_eq!(snapshot(harness.state().app()), before);
     assert!(
         harness.state().app().status().0.contains("Select a keyframe"),
@@ -628,18 +626,10 @@ fn ctrl_dragging_the_right_foot_poses_the_selected_keyframe_as_one_undo_step() {
     // Keyframe 2 (the raised leg, at t_f) selected: the foot follows the pointer down.
     command(&mut harness, EditCommand::Select(1));
     harness.run_steps(2);
-    // (The keyframe's sliders widen the left panel: the foot is drawn elsewhere now.)
-    let from = harness
-        .state()
-        .app()
-        .screen_position(foot_segment(harness.state().app()))
-        .expect("the foot is in view");
-    let to = from + egui::vec2(0.0, 40.0);
+    // (The keyframe's sliders widen the left panel: the foot is drawn elsewhere now, which the
+    // drag reads from the last frame.)
     let pose0 = harness.state().app().editor().keyframes()[1].pose.clone();
-    harness.event(egui::Event::ModifiersChanged(egui::Modifiers::COMMAND));
-    pointer_drag(&mut harness, from, to, 6);
-    harness.event(egui::Event::ModifiersChanged(egui::Modifiers::NONE));
-    harness.run_steps(2);
+    ctrl_drag_foot_down(&mut harness);
     let app = harness.state().app();
     let pose1 = app.editor().keyframes()[1].pose.clone();
     assert_ne!(pose1, pose0, "the keyframe was posed: {:?}", app.status());
