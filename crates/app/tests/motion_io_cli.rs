@@ -9,6 +9,7 @@ use sinew_core::coordinate_table::{AngleUnits, coordinates_from_storage};
 use sinew_core::default_model::default_model;
 use sinew_core::model::MotionType;
 use sinew_core::storage::Storage;
+use sinew_optim::motion::SplineMotion;
 use sinew_optim::motion_io::trajectory_storage;
 use sinew_optim::project::Project;
 
@@ -144,13 +145,20 @@ fn the_kick_goes_out_and_back() {
         }
     }
 
-    // The re-imported project exports the same motion (its spline is the kick's, up to the fit).
+    // The re-imported project's spline is the free fit through those keyframes: a table carries
+    // no rest conditions, so the kick's start at rest is not recovered (its `at_rest` is absent).
+    assert!(p.at_rest.is_free() && kick.at_rest.start);
+    let free = SplineMotion::from_keyframes(&kick.keyframe_poses().unwrap(), 6, kick.spline.t_f).unwrap();
+    for (a, b) in p.motion().unwrap().control.iter().zip(&free.control) {
+        assert!((a - b).abs() < 1e-9, "{a} vs {b}");
+    }
+    // It exports the same postures at the keyframes (the first and last rows).
     let (code, _, err) = sinew(&["export", s(&back), "--out", s(&mot2)]);
     assert_eq!(code, Some(0), "{err}");
     let table2 = Storage::read(&mot2).unwrap();
     assert_eq!(table2.n_rows(), table.n_rows());
     for c in 0..table.labels.len() {
-        for r in 0..table.n_rows() {
+        for r in [0, table.n_rows() - 1] {
             assert!((table2.value(r, c) - table.value(r, c)).abs() < 1e-9);
         }
     }

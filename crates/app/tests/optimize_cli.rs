@@ -220,7 +220,9 @@ fn closeness_and_effort_do_not_increase() {
     let r = read_json(&report);
     check_report(&r, "effort", 10);
     let (j0, j1) = (f(&r, "initial_objective"), f(&r, "final_objective"));
-    assert!(j0 > 0.0 && j1 <= j0, "effort J {j0} → {j1}");
+    // Not above the start, to the rounding of re-evaluating the same motion (when the one
+    // iteration's step is rejected, J comes back a few ulps off).
+    assert!(j0 > 0.0 && j1 <= j0 * (1.0 + 1e-12), "effort J {j0} → {j1}");
 }
 
 #[test]

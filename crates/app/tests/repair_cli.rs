@@ -64,6 +64,7 @@ fn help_lists_the_options() {
         "--samples",
         "--epsilon",
         "--max-iterations",
+        "--at-rest",
     ] {
         assert!(out.contains(opt), "{opt}: {out}");
     }
@@ -185,6 +186,62 @@ fn an_impossible_request_exits_2_and_keeps_the_best_motion() {
     assert_eq!(project.muscle_edits.len(), model.muscles.len());
     let k = max_k_of(&out);
     assert!((k - best).abs() <= 1e-9 * best, "{k} vs {best}");
+}
+
+#[test]
+fn at_rest_on_the_command_line_is_kept_by_the_repair_and_stored() {
+    // The kick starts at rest; `--at-rest both` makes it end at rest too. A few iterations are
+    // enough: every step keeps the tied control points equal.
+    let dir = scratch("repair_at_rest");
+    let out = dir.join("rested.sinew.json");
+    let (code, _, err) = sinew(&[
+        "repair",
+        KICK,
+        "--out",
+        s(&out),
+        "--samples",
+        "10",
+        "--max-iterations",
+        "5",
+        "--at-rest",
+        "both",
+    ]);
+    assert!(code == Some(0) || code == Some(2), "{err}");
+    let project = Project::load(&out).unwrap();
+    assert!(
+        project.at_rest.start && project.at_rest.end,
+        "stored: {:?}",
+        project.at_rest
+    );
+    let motion = project.motion().unwrap();
+    assert!(
+        project.at_rest.holds(&motion, 0.0),
+        "the repaired spline is at rest at both ends"
+    );
+    let original = Project::load(Path::new(KICK)).unwrap().motion().unwrap();
+    assert_ne!(motion.control, original.control, "the repair moved the motion");
+    // `none` frees both ends; an unknown value is a one-line error naming the choices.
+    let freed = dir.join("free.sinew.json");
+    let (code, _, err) = sinew(&[
+        "repair",
+        KICK,
+        "--out",
+        s(&freed),
+        "--samples",
+        "10",
+        "--max-iterations",
+        "1",
+        "--at-rest",
+        "none",
+    ]);
+    assert!(code == Some(0) || code == Some(2), "{err}");
+    assert!(Project::load(&freed).unwrap().at_rest.is_free());
+    let (code, _, err) = sinew(&["repair", KICK, "--out", s(&freed), "--at-rest", "middle"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("--at-rest") && err.contains("start") && err.contains("both"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -10,7 +10,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::quasi_newton::BlockBfgs;
-use crate::step_qp::{StepQp, with_hessian_restart};
+use crate::step_qp::{StepQp, tie, with_hessian_restart};
 use argmin::core::{Error as ArgminError, IterState, KV, Problem, Solver, State, TerminationReason, TerminationStatus};
 
 /// A constrained problem: an objective and the constraint functions Kᵢ.
@@ -37,6 +37,10 @@ pub trait ConstrainedProblem {
     fn hessian_blocks(&self) -> Option<Vec<Vec<usize>>> {
         None
     }
+    /// Disjoint pairs (i, j) of variables that every step keeps equal (x₀ must have them equal).
+    fn ties(&self) -> &[(usize, usize)] {
+        &[]
+    }
 }
 
 /// The state: x and the merit.
@@ -53,6 +57,7 @@ pub struct ConstrainedSqp {
     hessian: BlockBfgs,
     lower: Vec<f64>,
     upper: Vec<f64>,
+    ties: Vec<(usize, usize)>,
     j: f64,
     gj: Vec<f64>,
     k: Vec<f64>,
@@ -78,6 +83,7 @@ impl ConstrainedSqp {
             hessian: BlockBfgs::new(0, None),
             lower: Vec::new(),
             upper: Vec::new(),
+            ties: Vec::new(),
             j: 0.0,
             gj: Vec::new(),
             k: Vec::new(),
@@ -117,6 +123,7 @@ fn solve_step(
     x: &[f64],
     lower: &[f64],
     upper: &[f64],
+    ties: &[(usize, usize)],
     penalty: f64,
     trust: f64,
 ) -> Result<Step, String> {
@@ -131,6 +138,7 @@ fn solve_step(
         lower,
         upper,
         trust,
+        ties,
     }
     .solve()?;
     let sigma = sol.t.max(0.0);
@@ -160,12 +168,13 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
             .get_param()
             .cloned()
             .ok_or_else(|| ArgminError::msg("no initial x"))?;
-        let x: Vec<f64> = x
+        let mut x: Vec<f64> = x
             .iter()
             .zip(op.lower())
             .zip(op.upper())
             .map(|((v, l), u)| v.clamp(*l, *u))
             .collect();
+        tie(&mut x, op.ties());
         self.j = op
             .evaluate(&x, true, &mut self.gj, &mut self.k, &mut self.g)
             .map_err(ArgminError::msg)?;
@@ -173,6 +182,7 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
         self.hessian = BlockBfgs::new(x.len(), op.hessian_blocks());
         self.lower = op.lower().to_vec();
         self.upper = op.upper().to_vec();
+        self.ties = op.ties().to_vec();
         let merit = self.merit(self.j, &self.k, op.epsilon());
         Ok((state.param(x).cost(merit), None))
     }
@@ -193,10 +203,11 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
         let (penalty, trust) = (self.penalty, self.trust);
         let rhs: Vec<f64> = self.k.iter().map(|v| eps - v).collect();
         let old_violation = self.k.iter().copied().fold(0.0f64, |acc, v| acc.max(v - eps));
-        let (lower, upper) = (&self.lower, &self.upper);
+        let (lower, upper, ties) = (&self.lower, &self.upper, &self.ties);
         let (gj, g) = (&self.gj, &self.g);
-        let solve =
-            |h: &BlockBfgs, rhs: &[f64]| solve_step(h, gj, rhs, old_violation, g, &x, lower, upper, penalty, trust);
+        let solve = |h: &BlockBfgs, rhs: &[f64]| {
+            solve_step(h, gj, rhs, old_violation, g, &x, lower, upper, ties, penalty, trust)
+        };
         let step = with_hessian_restart(&mut self.hessian, |h| solve(h, &rhs)).map_err(ArgminError::msg)?;
         let max_mu = step.multipliers.iter().copied().fold(0.0, f64::max);
         if max_mu > 0.5 * self.penalty {

@@ -46,6 +46,9 @@ pub struct FeasibilityProblem {
     pub upper: Vec<f64>,
     /// Control points per DOF.
     pub control_points: usize,
+    /// Pairs of x's variables the solvers keep equal (the motion's rest conditions, see
+    /// [`crate::at_rest::AtRest`]); empty by default.
+    pub ties: Vec<(usize, usize)>,
     basis: CubicBasis,
 }
 
@@ -230,6 +233,7 @@ impl FeasibilityProblem {
             lower,
             upper,
             control_points: m,
+            ties: Vec::new(),
             basis,
         };
         problem.planted = problem.plant_feet(initial);

@@ -2,9 +2,19 @@
 //! foot; the final posture has the right hip greatly flexed with the knee fully extended — not
 //! feasible for most people (the hamstrings are overstretched) — and neither posture is
 //! balanced on the left foot. Six control points per DOF, t_f = 1 s at the start.
+//!
+//! The kick starts at rest ([`KICK_AT_REST`]): the body stands still in Fig. 7a when it begins.
+//! Without that condition the velocities at t = 0 are free, and the height optimization (eq 39)
+//! uses them: its kick began with the right knee already extending at about 150°/s (and, asked
+//! to end at rest instead, with the hip flexing at 175°/s) — momentum no muscle paid for, since
+//! K judges each sample's torques and the body never had to reach that speed. It took the ankle
+//! to 1.147 m against the 0.961 m reached from rest (`cargo run --release -p sinew-optim
+//! --example kick_rest_conditions -- [start] [end]` compares the conditions). The end is left
+//! free, as the paper leaves it.
 
 use sinew_core::Model;
 
+use crate::at_rest::AtRest;
 use crate::contact::{ContactSchedule, Stance};
 use crate::motion::{Keyframe, SplineMotion};
 
@@ -52,9 +62,15 @@ pub fn kick_keyframes(model: &Model) -> Result<Vec<Keyframe>, String> {
     ])
 }
 
-/// The kick as a spline motion (6 control points per DOF, t_f = 1 s).
+/// The kick's rest conditions: it starts at rest (see the module documentation).
+pub const KICK_AT_REST: AtRest = AtRest {
+    start: true,
+    end: false,
+};
+
+/// The kick as a spline motion (6 control points per DOF, t_f = 1 s, at rest at the start).
 pub fn kick_motion(model: &Model) -> Result<SplineMotion, String> {
-    SplineMotion::from_keyframes(&kick_keyframes(model)?, 6, 1.0)
+    SplineMotion::from_keyframes_at_rest(&kick_keyframes(model)?, 6, 1.0, KICK_AT_REST)
 }
 
 /// Standing on the left foot throughout.

@@ -1,6 +1,7 @@
-//! Sinew's optimization layer: motions as B-spline trajectories (and, to come, per-sample force
-//! sharing, the infeasibility K and the SQP feasibility repair).
+//! Sinew's optimization layer: motions as B-spline trajectories, per-sample force sharing, the
+//! infeasibility K, the SQP feasibility repair and spacetime optimization, fatigue retargetting.
 
+pub mod at_rest;
 pub mod bspline;
 pub mod constrained_sqp;
 pub mod contact;
@@ -16,6 +17,7 @@ pub mod objective;
 pub mod project;
 pub mod quasi_newton;
 pub mod repair;
+
 pub mod sample;
 pub mod spacetime;
 pub mod spline_fit;

@@ -7,6 +7,7 @@
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
+use crate::at_rest::AtRest;
 use crate::bspline::CubicBasis;
 
 /// A posture at a normalized time.
@@ -80,6 +81,19 @@ impl SplineMotion {
     /// keyframe, no more keyframes than control points, distinct u in [0, 1], poses of equal
     /// length and finite values, and a positive t_f.
     pub fn from_keyframes(keyframes: &[Keyframe], control_points: usize, t_f: f64) -> Result<Self, String> {
+        Self::from_keyframes_at_rest(keyframes, control_points, t_f, AtRest::default())
+    }
+
+    /// [`Self::from_keyframes`] with the rest conditions `rest` as further equalities of the fit
+    /// (c₁ = c₀ and/or c_{m−2} = c_{m−1} per DOF): the smoothest spline through the keyframes
+    /// that starts and/or ends at rest. Keyframes plus rest conditions may not outnumber the
+    /// control points.
+    pub fn from_keyframes_at_rest(
+        keyframes: &[Keyframe],
+        control_points: usize,
+        t_f: f64,
+        rest: AtRest,
+    ) -> Result<Self, String> {
         let basis = CubicBasis::new(control_points)?;
         let m = control_points;
         if keyframes.is_empty() {
@@ -112,10 +126,21 @@ impl SplineMotion {
                 return Err(format!("two keyframes at u = {}", kf.u));
             }
         }
+        let pairs = rest.pairs(m);
+        if keyframes.len() + pairs.len() > m {
+            return Err(format!(
+                "{} keyframes and {} rest conditions but only {m} control points per DOF: raise the \
+                 control points",
+                keyframes.len(),
+                pairs.len()
+            ));
+        }
         let (g1, g2) = gram_matrices(&basis);
         let n_k = keyframes.len();
-        // KKT system [2(G2 + εG1) Aᵀ; A 0] [c; λ] = [0; y], A the basis rows at the keyframes.
-        let mut kkt = DMatrix::zeros(m + n_k, m + n_k);
+        let n_c = n_k + pairs.len();
+        // KKT system [2(G2 + εG1) Aᵀ; A 0] [c; λ] = [0; y], A the basis rows at the keyframes
+        // and the rest rows cᵢ − cⱼ = 0.
+        let mut kkt = DMatrix::zeros(m + n_c, m + n_c);
         kkt.view_mut((0, 0), (m, m))
             .copy_from(&((&g2 + &g1 * SLOPE_REGULARIZATION) * 2.0));
         for (k, kf) in keyframes.iter().enumerate() {
@@ -125,22 +150,32 @@ impl SplineMotion {
                 kkt[(at.first + a, m + k)] = at.value[a];
             }
         }
+        for (r, &(i, j)) in pairs.iter().enumerate() {
+            let row = m + n_k + r;
+            for (col, v) in [(i, 1.0), (j, -1.0)] {
+                kkt[(row, col)] = v;
+                kkt[(col, row)] = v;
+            }
+        }
         let lu = kkt.lu();
         let mut control = vec![0.0; dofs * m];
         for d in 0..dofs {
-            let mut rhs = DVector::zeros(m + n_k);
+            let mut rhs = DVector::zeros(m + n_c);
             for (k, kf) in keyframes.iter().enumerate() {
                 rhs[m + k] = kf.pose[d];
             }
             let sol = lu.solve(&rhs).ok_or("the keyframe fit is singular")?;
             control[d * m..(d + 1) * m].copy_from_slice(&sol.as_slice()[..m]);
         }
-        Ok(Self {
+        let mut motion = Self {
             control_points: m,
             dofs,
             control,
             t_f,
-        })
+        };
+        // The tied pairs equal bit for bit (the solve leaves them a rounding apart).
+        rest.apply(&mut motion);
+        Ok(motion)
     }
 
     /// The basis of this motion.
@@ -233,6 +268,51 @@ mod tests {
         let x = motion.to_vector();
         assert_eq!(x.len(), 7);
         assert_eq!(x[6], 0.5);
+    }
+
+    #[test]
+    fn a_fit_at_rest_passes_through_the_keyframes_with_zero_end_velocities() {
+        let kfs = vec![
+            Keyframe {
+                u: 0.0,
+                pose: vec![0.0, 1.0],
+            },
+            Keyframe {
+                u: 1.0,
+                pose: vec![1.5, -0.5],
+            },
+        ];
+        let rest = AtRest { start: true, end: true };
+        let motion = SplineMotion::from_keyframes_at_rest(&kfs, 6, 0.8, rest).unwrap();
+        assert!(rest.holds(&motion, 1e-9));
+        let basis = motion.basis();
+        let (mut q, mut qd, mut qdd) = (vec![0.0; 2], vec![0.0; 2], vec![0.0; 2]);
+        for kf in &kfs {
+            motion.evaluate(&basis, kf.u, &mut q, &mut qd, &mut qdd);
+            for d in 0..2 {
+                assert!((q[d] - kf.pose[d]).abs() < 1e-10, "u {} dof {d}", kf.u);
+                assert!(qd[d].abs() < 1e-9, "velocity at u {}: {}", kf.u, qd[d]);
+            }
+        }
+        // Monotone in between (the smoothest such spline is an S-curve, not a wiggle), and the
+        // same as the free fit's straight line at the middle.
+        let mut last = f64::NEG_INFINITY;
+        for i in 0..=20 {
+            motion.evaluate(&basis, i as f64 / 20.0, &mut q, &mut qd, &mut qdd);
+            assert!(q[0] >= last - 1e-12, "not monotone at step {i}");
+            last = q[0];
+        }
+        motion.evaluate(&basis, 0.5, &mut q, &mut qd, &mut qdd);
+        assert!((q[0] - 0.75).abs() < 1e-9, "middle {}", q[0]);
+        // Too many conditions for the control points.
+        let three: Vec<Keyframe> = (0..3)
+            .map(|i| Keyframe {
+                u: i as f64 / 2.0,
+                pose: vec![0.0],
+            })
+            .collect();
+        assert!(SplineMotion::from_keyframes_at_rest(&three, 4, 1.0, rest).is_err());
+        assert!(SplineMotion::from_keyframes_at_rest(&three, 5, 1.0, rest).is_ok());
     }
 
     #[test]

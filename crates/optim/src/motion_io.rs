@@ -406,10 +406,13 @@ mod tests {
                 assert!((va - vb).abs() < 1e-12, "{na}: {va} vs {vb}");
             }
         }
-        for ((_, ca), (_, cb)) in p.spline.control.0.iter().zip(&kick.spline.control.0) {
-            for (a, b) in ca.iter().zip(cb) {
-                assert!((a - b).abs() < 1e-9);
-            }
+        // The spline: the free fit of those keyframes (a coordinate table carries no rest
+        // conditions, so the kick's start at rest is not recovered).
+        assert!(p.at_rest.is_free());
+        let free = SplineMotion::from_keyframes(&kick.keyframe_poses().unwrap(), 6, 1.0).unwrap();
+        assert_eq!(p.motion().unwrap().control.len(), free.control.len());
+        for (a, b) in p.motion().unwrap().control.iter().zip(&free.control) {
+            assert!((a - b).abs() < 1e-9, "{a} vs {b}");
         }
         assert!(imported.missing.is_empty());
         assert!(imported.unmatched_columns.is_empty());

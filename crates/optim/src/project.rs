@@ -14,6 +14,9 @@
 //! DOF name a value at each time), as `sinew import` writes it for captured motions. Projects
 //! without it (sketched ones, and files written before it existed) load as before.
 //!
+//! Optionally, `at_rest`: `{"start": bool, "end": bool}`, the motion starts and/or ends with
+//! every DOF at rest ([`AtRest`]); the keyframe fit and both solvers keep it. Absent: neither.
+//!
 //! [`Project::load`] never panics: malformed JSON, a foreign file, unknown fields, unknown DOF
 //! or muscle names, wrong lengths, non-finite values and missing model files are
 //! [`ProjectError`]s naming the file, the line (and column where serde_json knows it) and the
@@ -38,11 +41,12 @@ use sinew_core::default_model::default_model;
 use sinew_core::osim::load_osim;
 use sinew_muscle::edits::MuscleEdits;
 
+use crate::at_rest::AtRest;
 use crate::bspline::CubicBasis;
 use crate::contact::ContactSchedule;
 use crate::feasibility::FeasibilityProblem;
 use crate::gait::{gait_dofs, gait_keyframes, gait_motion, gait_planted, gait_schedule};
-use crate::kick::{kick_dofs, kick_keyframes, kick_motion, kick_schedule};
+use crate::kick::{KICK_AT_REST, kick_dofs, kick_keyframes, kick_motion, kick_schedule};
 use crate::motion::{Keyframe, SplineMotion};
 use crate::repair::{DEFAULT_EPSILON, RepairResult, RepairSettings};
 use crate::sample::{BodySetup, PlantedFeet};
@@ -318,6 +322,10 @@ pub struct Project {
     pub planted: Option<Vec<PlantedSpec>>,
     /// The spline state x.
     pub spline: SplineState,
+    /// Which ends of the motion are at rest (every DOF's velocity zero): kept by the keyframe
+    /// fit and by both solvers ([`AtRest`]). Absent: neither.
+    #[serde(default, skip_serializing_if = "AtRest::is_free")]
+    pub at_rest: AtRest,
     /// A dense reference trajectory for the closeness objective, when the motion was captured.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reference: Option<ReferenceTrajectory>,
@@ -515,6 +523,7 @@ impl Project {
                 t_f: motion.t_f,
                 control: ByDof(Vec::new()),
             },
+            at_rest: AtRest::default(),
             reference: None,
             solver: SolverSettings::default(),
             results: None,
@@ -536,8 +545,9 @@ impl Project {
         )?;
         project.description = "The kick of Komura et al. (2000), §9.1, Fig. 7: two keyframes standing on the left \
                                foot; the final posture has the right hip flexed 85° with the knee fully extended. \
-                               6 control points per DOF, t_f = 1 s."
+                               6 control points per DOF, t_f = 1 s; the body starts at rest."
             .into();
+        project.at_rest = KICK_AT_REST;
         project.solver.n_samples = KICK_SAMPLES;
         Ok(project)
     }
@@ -742,6 +752,16 @@ impl Project {
             return Err(invalid(
                 "keyframes",
                 format!("{} keyframes but only {m} control points per DOF", self.keyframes.len()),
+            ));
+        }
+        let rest_conditions = self.at_rest.pairs(m).len();
+        if self.keyframes.len() + rest_conditions > m {
+            return Err(invalid(
+                "at_rest",
+                format!(
+                    "{} keyframes and {rest_conditions} rest conditions but only {m} control points per DOF",
+                    self.keyframes.len()
+                ),
             ));
         }
         for (k, kf) in self.keyframes.iter().enumerate() {
@@ -980,8 +1000,13 @@ impl Project {
                 crate::spline_fit::fit_samples(&u, &columns, self.spline.control_points, self.spline.t_f)
                     .map_err(|e| format!("closeness: the reference trajectory: {e}"))
             }
-            None => SplineMotion::from_keyframes(&self.keyframe_poses()?, self.spline.control_points, self.spline.t_f)
-                .map_err(|e| format!("closeness: the keyframe-fitted motion: {e}")),
+            None => SplineMotion::from_keyframes_at_rest(
+                &self.keyframe_poses()?,
+                self.spline.control_points,
+                self.spline.t_f,
+                self.at_rest,
+            )
+            .map_err(|e| format!("closeness: the keyframe-fitted motion: {e}")),
         }
     }
 
@@ -1079,18 +1104,22 @@ impl Project {
     }
 
     /// The feasibility problem on `model` (with the strength edits; the planted feet as stored,
-    /// or where the spline has them) and the motion to start from.
+    /// or where the spline has them; the `at_rest` conditions as tied control points) and the
+    /// motion to start from: the spline state, put at rest where `at_rest` asks and it is not
+    /// ([`AtRest::apply`], which keeps the end postures).
     pub fn to_problem(&self, model: Model) -> Result<(FeasibilityProblem, SplineMotion), String> {
         let flat = |(f, m): Invalid| format!("field `{f}`: {m}");
         self.check().map_err(flat)?;
         self.check_model(&model).map_err(flat)?;
         let dofs = self.dof_indices(&model).map_err(flat)?;
         let edits = self.muscle_edits(&model).map_err(flat)?;
-        let motion = self.motion()?;
+        let mut motion = self.motion()?;
+        self.at_rest.apply(&mut motion);
         let body = BodySetup::new(model, edits)?;
         let [lo, hi] = self.solver.t_f_range;
         let mut problem =
             FeasibilityProblem::new(body, dofs, &motion, self.contact.clone(), self.sample_count(), (lo, hi))?;
+        problem.ties = self.at_rest.ties(motion.dofs, motion.control_points);
         if let Some(planted) = &self.planted {
             let vecs = |v: &Vec<[f64; 3]>| v.iter().map(|p| DVec3::from_array(*p)).collect();
             problem.planted = planted

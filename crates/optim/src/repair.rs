@@ -84,6 +84,10 @@ impl MinimaxProblem for RepairProblem<'_> {
         &self.evaluator.problem.upper
     }
 
+    fn ties(&self) -> &[(usize, usize)] {
+        &self.evaluator.problem.ties
+    }
+
     fn evaluate_below(&mut self, x: &[f64], threshold: f64, k: &mut Vec<f64>) -> Result<bool, String> {
         let below = self.evaluator.evaluate_below(x, self.k_of_value(threshold.max(0.0)))?;
         k.clear();

@@ -43,6 +43,9 @@ impl ConstrainedProblem for SpacetimeProblem<'_> {
     fn upper(&self) -> &[f64] {
         &self.problem.upper
     }
+    fn ties(&self) -> &[(usize, usize)] {
+        &self.problem.ties
+    }
     fn epsilon(&self) -> f64 {
         (1.0 + SQRT_OFFSET).sqrt()
     }

@@ -19,7 +19,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::quasi_newton::BlockBfgs;
-use crate::step_qp::{StepQp, with_hessian_restart};
+use crate::step_qp::{StepQp, tie, with_hessian_restart};
 use argmin::core::{Error as ArgminError, IterState, KV, Problem, Solver, State, TerminationReason, TerminationStatus};
 
 /// A problem the minimax SQP can solve.
@@ -43,6 +43,10 @@ pub trait MinimaxProblem {
     /// Independent blocks of variables for a partitioned quasi-Newton Hessian (`None`: dense).
     fn hessian_blocks(&self) -> Option<Vec<Vec<usize>>> {
         None
+    }
+    /// Disjoint pairs (i, j) of variables that every step keeps equal (x₀ must have them equal).
+    fn ties(&self) -> &[(usize, usize)] {
+        &[]
     }
 }
 
@@ -136,6 +140,7 @@ struct Step {
 
 /// The step QP (epigraph form, t = γ) through [`StepQp`]: in e = Lᵀd, with the trust region in
 /// H's metric.
+#[allow(clippy::too_many_arguments)]
 fn solve_step_scaled(
     h: &BlockBfgs,
     k: &[f64],
@@ -143,6 +148,7 @@ fn solve_step_scaled(
     x: &[f64],
     lower: &[f64],
     upper: &[f64],
+    ties: &[(usize, usize)],
     trust: f64,
 ) -> Result<Step, String> {
     let rhs: Vec<f64> = k.iter().map(|v| -v).collect();
@@ -157,6 +163,7 @@ fn solve_step_scaled(
         lower,
         upper,
         trust,
+        ties,
     }
     .solve()?;
     Ok(Step {
@@ -184,13 +191,14 @@ impl<O: MinimaxProblem> Solver<O, SqpState> for MinimaxSqp {
                 op.n_variables()
             )));
         }
-        // Start inside the bounds.
-        let x: Vec<f64> = x
+        // Start inside the bounds, tied pairs equal.
+        let mut x: Vec<f64> = x
             .iter()
             .zip(op.lower())
             .zip(op.upper())
             .map(|((v, l), u)| v.clamp(*l, *u))
             .collect();
+        tie(&mut x, op.ties());
         op.evaluate(&x, true, &mut self.k, &mut self.g)
             .map_err(ArgminError::msg)?;
         self.hessian = BlockBfgs::new(x.len(), op.hessian_blocks());
@@ -212,7 +220,7 @@ impl<O: MinimaxProblem> Solver<O, SqpState> for MinimaxSqp {
         let phi = max_of(&self.k);
         let trust = self.trust;
         let step = with_hessian_restart(&mut self.hessian, |h| {
-            solve_step_scaled(h, &self.k, &self.g, &x, op.lower(), op.upper(), trust)
+            solve_step_scaled(h, &self.k, &self.g, &x, op.lower(), op.upper(), op.ties(), trust)
         })
         .map_err(ArgminError::msg)?;
         let predicted = step.gamma - phi;
@@ -489,7 +497,7 @@ mod tests {
         let x = vec![0.0; n];
         let (lower, upper) = (vec![-10.0; n], vec![10.0; n]);
         let full = solve_step(&h, &k, &g, &x, &lower, &upper, 10.0).unwrap();
-        let scaled = solve_step_scaled(&h, &k, &g, &x, &lower, &upper, 10.0).unwrap();
+        let scaled = solve_step_scaled(&h, &k, &g, &x, &lower, &upper, &[], 10.0).unwrap();
         for (a, b) in full.d.iter().zip(&scaled.d) {
             assert!((a - b).abs() < 1e-6, "d: {a} vs {b}");
         }
@@ -508,7 +516,7 @@ mod tests {
         let x = vec![0.0; 6];
         let (lower, upper) = (vec![-10.0; 6], vec![10.0; 6]);
         let full = solve_step(&h, &k, &g, &x, &lower, &upper, 0.05).unwrap();
-        let scaled = solve_step_scaled(&h, &k, &g, &x, &lower, &upper, 0.05).unwrap();
+        let scaled = solve_step_scaled(&h, &k, &g, &x, &lower, &upper, &[], 0.05).unwrap();
         assert!(
             full.d.iter().any(|v| (v.abs() - 0.05).abs() < 1e-6),
             "the box is active"
@@ -528,7 +536,7 @@ mod tests {
         let lower = vec![-1e-3; n];
         let upper = vec![1e-3; n];
         let full = solve_step(&h, &k, &g, &x, &lower, &upper, 10.0).unwrap();
-        let scaled = solve_step_scaled(&h, &k, &g, &x, &lower, &upper, 10.0).unwrap();
+        let scaled = solve_step_scaled(&h, &k, &g, &x, &lower, &upper, &[], 10.0).unwrap();
         for j in 0..n {
             assert!(scaled.d[j] >= -1e-3 && scaled.d[j] <= 1e-3, "d[{j}] = {}", scaled.d[j]);
             assert!(

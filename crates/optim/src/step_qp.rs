@@ -10,6 +10,9 @@
 //! a few ms this way). The box trust region lives in H's metric (the usual scaled trust region;
 //! with H = I it is the plain box on d). Of x's bounds, only the rows a step inside the box can
 //! reach are posed. The multipliers of the sample rows are those of the same constraints on d.
+//! Tied variables (`ties`: pairs (i, j) with x_i = x_j, which x already satisfies) get the
+//! equality rows d_i − d_j = 0, so every step keeps them tied; the returned d has each pair
+//! exactly equal (the interior point leaves a residual of its tolerance).
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -41,6 +44,8 @@ pub struct StepQp<'a> {
     pub upper: &'a [f64],
     /// Δ.
     pub trust: f64,
+    /// Pairs (i, j) of variables that stay equal: rows d_i = d_j.
+    pub ties: &'a [(usize, usize)],
 }
 
 /// The error of a step QP whose quasi-Newton matrix has lost positive definiteness to rounding
@@ -66,6 +71,15 @@ pub fn with_hessian_restart<T>(
             solve(hessian)
         }
         result => result,
+    }
+}
+
+/// Makes each tied pair of `x` equal (their mean): a start point the tie rows can keep.
+pub fn tie(x: &mut [f64], ties: &[(usize, usize)]) {
+    for &(i, j) in ties {
+        let mean = 0.5 * (x[i] + x[j]);
+        x[i] = mean;
+        x[j] = mean;
     }
 }
 
@@ -99,6 +113,9 @@ impl StepQp<'_> {
         let ns = self.rows.len();
         if self.rhs.len() != ns || self.lower.len() != n || self.upper.len() != n {
             return Err("step QP: inconsistent sizes".into());
+        }
+        if self.ties.iter().any(|&(i, j)| i >= n || j >= n || i == j) {
+            return Err("step QP: a tie names a variable out of range or itself".into());
         }
         let chol = self.hessian.dense().cholesky().ok_or(HESSIAN_NOT_POSITIVE_DEFINITE)?;
         let l = chol.l();
@@ -148,17 +165,27 @@ impl StepQp<'_> {
             .collect();
         let nposed = posed.len();
         let nvar = n + 1;
+        // The equality rows come first (Clarabel's zero cone), then the inequalities.
+        let n_eq = self.ties.len();
         let t_row = usize::from(self.t_nonnegative);
-        let box_start = nposed + t_row;
+        let box_start = n_eq + nposed + t_row;
         let bound_start = box_start + 2 * n;
         let n_rows = bound_start + bound_rows.len();
-        // Column-major A: for e_k the sample rows, the box rows, then the bound rows.
+        // Column-major A: for e_k the tie rows (d_i − d_j = Σ_k ((L⁻¹)_ki − (L⁻¹)_kj) e_k), the
+        // sample rows, the box rows, then the bound rows.
         let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
         for k in 0..n {
+            for (r, &(i, j)) in self.ties.iter().enumerate() {
+                let v = inv[(k, i)] - inv[(k, j)];
+                if v != 0.0 {
+                    rowval.push(r);
+                    nzval.push(v);
+                }
+            }
             for (r, &i) in posed.iter().enumerate() {
                 let v = rows_e[(k, i)];
                 if v != 0.0 {
-                    rowval.push(r);
+                    rowval.push(n_eq + r);
                     nzval.push(v);
                 }
             }
@@ -176,16 +203,17 @@ impl StepQp<'_> {
             colptr.push(rowval.len());
         }
         for r in 0..nposed {
-            rowval.push(r);
+            rowval.push(n_eq + r);
             nzval.push(-1.0);
         }
         if self.t_nonnegative {
-            rowval.push(nposed);
+            rowval.push(n_eq + nposed);
             nzval.push(-1.0);
         }
         colptr.push(rowval.len());
         let a = CscMatrix::new(n_rows, nvar, colptr, rowval, nzval);
         let mut b = Vec::with_capacity(n_rows);
+        b.extend(std::iter::repeat_n(0.0, n_eq));
         b.extend(posed.iter().map(|&i| self.rhs[i]));
         if self.t_nonnegative {
             b.push(0.0);
@@ -201,7 +229,11 @@ impl StepQp<'_> {
         );
         let mut q: Vec<f64> = linear_e.iter().copied().collect();
         q.push(self.t_cost);
-        let cones = [SupportedConeT::NonnegativeConeT(n_rows)];
+        let mut cones = Vec::with_capacity(2);
+        if n_eq > 0 {
+            cones.push(SupportedConeT::ZeroConeT(n_eq));
+        }
+        cones.push(SupportedConeT::NonnegativeConeT(n_rows - n_eq));
         let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, step_qp_settings()?).map_err(|e| e.to_string())?;
         solver.solve();
         match solver.solution.status {
@@ -211,12 +243,14 @@ impl StepQp<'_> {
         let sol = &solver.solution;
         let d = inv.transpose() * DVector::from_column_slice(&sol.x[..n]);
         // Within the bounds exactly (the QP's tolerance may leave a hair outside).
-        let d = (0..n)
+        let mut d: Vec<f64> = (0..n)
             .map(|j| d[j].clamp(self.lower[j] - self.x[j], self.upper[j] - self.x[j]))
             .collect();
+        // Tied pairs exactly equal (their bounds are the same, so the mean stays within them).
+        tie(&mut d, self.ties);
         let mut multipliers = vec![0.0; ns];
         for (r, &i) in posed.iter().enumerate() {
-            multipliers[i] = sol.z[r];
+            multipliers[i] = sol.z[n_eq + r];
         }
         Ok(StepSolution {
             d,
@@ -250,6 +284,7 @@ mod tests {
             lower: &[-5.0, -5.0],
             upper: &[5.0, 5.0],
             trust,
+            ties: &[],
         }
     }
 
@@ -331,5 +366,30 @@ mod tests {
         near.lower = &lower;
         let s = near.solve().unwrap();
         assert!((s.d[0] + 0.1).abs() < 1e-7, "{:?}", s.d);
+    }
+
+    #[test]
+    fn tied_variables_step_together_to_the_reduced_problems_minimum() {
+        // A non-diagonal H, so that the tie rows go through L⁻¹.
+        let mut h = BlockBfgs::new(2, None);
+        h.update(&[1.0, 0.0], &[3.0, 1.0]);
+        h.update(&[0.0, 1.0], &[1.0, 2.0]);
+        let dense = h.dense();
+        assert!(dense[(0, 1)].abs() > 0.1, "H is not diagonal: {dense}");
+        let rows = vec![vec![0.0, 0.0]];
+        let ties = [(0, 1)];
+        let mut tied = qp(&h, &rows, &[1.0], 10.0);
+        tied.ties = &ties;
+        let s = tied.solve().unwrap();
+        // d = δ(1, 1): min ½δ²·1ᵀH1 + δ(c₀ + c₁), c = (1, −2).
+        let want = -(1.0 - 2.0) / dense.sum();
+        assert_eq!(s.d[0], s.d[1], "the pair moves exactly together");
+        assert!((s.d[0] - want).abs() < 1e-7, "{:?} vs δ = {want}", s.d);
+        let free = qp(&h, &rows, &[1.0], 10.0).solve().unwrap();
+        assert!((free.d[0] - free.d[1]).abs() > 0.5, "untied, they differ: {:?}", free.d);
+        let mut bad = qp(&h, &rows, &[1.0], 10.0);
+        let out_of_range = [(0, 2)];
+        bad.ties = &out_of_range;
+        assert!(bad.solve().is_err());
     }
 }

@@ -167,8 +167,10 @@ fn blocks_match_the_single_qp_on_the_kick() {
             assert!(df <= 1.0, "sample {i}: forces differ by {df} N");
         }
         assert!(a.forces.iter().zip(&a.x).zip(&input.2).all(|((f, x), f0)| *f == x * f0));
-        // The blocked solution is an optimum in its own right.
-        assert!(stat <= 1e-9 && primal <= 1e-9, "sample {i}: KKT {stat} {primal}");
+        // The blocked solution is an optimum in its own right: residuals at the interior point's
+        // tolerance (Clarabel's 1e-8, relative; the gradient's terms here are of order 1–100, so
+        // a wrong moment arm or sign leaves residuals of that order).
+        assert!(stat <= 1e-8 && primal <= 1e-9, "sample {i}: KKT {stat} {primal}");
         assert!(negative >= -1e-12, "sample {i}: multiplier {negative}");
         assert!(gap <= 1e-9 * b.objective.abs() + 1e-9, "sample {i}: gap {gap}");
     }

@@ -2,13 +2,16 @@
 //! then optimized for the greatest height of the right ankle (eq 39) with every Kᵢ ≤ ε, as
 //! `sinew optimize --objective height:ankle_r` does. Asserted, as the paper reports: the result
 //! is feasible; it is faster than the sketch's 1 s (the paper: 0.78 s); the ankle goes well
-//! higher; the ZMP stays inside the left sole at every sample (to the 1.4 mm that ε allows).
+//! higher; the ZMP stays inside the left sole at every sample (to the 1.4 mm that ε allows); the
+//! kick starts at rest (the project's `at_rest`, kept by both solvers).
 //!
-//! Not reproduced, so printed and not asserted: the paper's posture at the highest point (less
-//! hip flexion and more knee flexion than the sketch's) and the ankle coming down before the end.
-//! This body reaches higher with the leg straighter: hip flexion 85.0° → 89.1°, knee 0° → +10°
-//! (its hyperextension bound), the peak at the last sample (1.147 m, t_f 0.951 s, 200
-//! iterations).
+//! Not asserted, so printed: the paper's posture at the highest point (less hip flexion and more
+//! knee flexion than the sketch's) and the ankle coming down before the end. After 200
+//! iterations (short of convergence) the peak is 0.960 m at t_f 0.939 s with hip flexion 85.0° →
+//! 84.1° and knee 0.0° → −0.2°, and the last sample (0.950 m) below the peak: the paper's
+//! findings, by margins too small to call them reproduced (a start from a slightly different
+//! sketch — the free fit with c₁ := c₀ — ended at 1.006 m with the hip at 88.4°, the knee at
+//! +2.3° and the peak at the last sample).
 
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -74,6 +77,11 @@ fn the_optimized_kick_is_feasible_faster_higher_and_balanced() {
     let cancel = Arc::new(AtomicBool::new(false));
     let repaired = repair(&problem, &sketch, &settings, Arc::clone(&cancel), |_| {}).unwrap();
     assert!(repaired.feasible, "repair: max K {}", repaired.final_max_k);
+    assert!(project.at_rest.start, "the shipped kick starts at rest");
+    assert!(
+        project.at_rest.holds(&repaired.motion, 1e-9),
+        "the repair keeps the kick at rest at t = 0"
+    );
     let ankle = BodyPoint::parse(&problem.body.model, "ankle_r").unwrap();
     let objective = Objective::Height { point: ankle.clone() };
     let result = optimize(
@@ -108,6 +116,18 @@ fn the_optimized_kick_is_feasible_faster_higher_and_balanced() {
         result.final_max_k
     );
     assert!(result.feasible, "max K {} > ε", result.final_max_k);
+    assert!(
+        project.at_rest.holds(&result.motion, 1e-9),
+        "the optimization keeps the kick at rest at t = 0"
+    );
+    let basis = CubicBasis::new(result.motion.control_points).unwrap();
+    let nd = result.motion.dofs;
+    let (mut q0, mut qd0, mut qdd0) = (vec![0.0; nd], vec![0.0; nd], vec![0.0; nd]);
+    result.motion.evaluate(&basis, 0.0, &mut q0, &mut qd0, &mut qdd0);
+    assert!(
+        qd0.iter().all(|v| v.abs() < 1e-6),
+        "every DOF's velocity at t = 0 is zero: {qd0:?}"
+    );
     assert!(
         result.motion.t_f < 1.0,
         "t_f {} s: the optimized kick should be faster than the sketch's 1 s",

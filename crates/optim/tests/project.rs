@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use sinew_core::default_model::{DEFAULT_MODEL_JSON, default_model};
+use sinew_optim::at_rest::AtRest;
 use sinew_optim::contact::Stance;
 use sinew_optim::feasibility::{Evaluation, FeasibilityProblem};
 use sinew_optim::gait::{gait_dofs, gait_keyframes, gait_motion, gait_schedule};
@@ -102,6 +103,46 @@ fn shipped_kick_is_up_to_date() {
     assert_eq!(loaded.spline.t_f, 1.0);
     assert_eq!(loaded.keyframes.len(), 2);
     assert!(loaded.planted.is_none() && loaded.results.is_none() && loaded.muscle_edits.is_empty());
+}
+
+#[test]
+fn the_kick_starts_at_rest_and_the_solvers_are_told_so() {
+    let (loaded, model) = Project::load_with_model(Path::new(KICK_ASSET)).unwrap();
+    assert_eq!(
+        loaded.at_rest,
+        AtRest {
+            start: true,
+            end: false
+        }
+    );
+    let (problem, motion) = loaded.to_problem(model.clone()).unwrap();
+    let m = motion.control_points;
+    assert_eq!(problem.ties.len(), problem.dofs.len(), "one tie per DOF");
+    assert!(problem.ties.iter().enumerate().all(|(d, &t)| t == (d * m, d * m + 1)));
+    let basis = motion.basis();
+    let n = motion.dofs;
+    let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    motion.evaluate(&basis, 0.0, &mut q, &mut qd, &mut qdd);
+    assert!(qd.iter().all(|v| v.abs() < 1e-12), "at rest at t = 0: {qd:?}");
+    motion.evaluate(&basis, 1.0, &mut q, &mut qd, &mut qdd);
+    assert!(qd.iter().any(|v| v.abs() > 0.1), "the end is free");
+    // Asked to end at rest too: the stored spline is put at rest there, keeping the end posture.
+    let text = KICK_JSON.replacen("\"end\": false", "\"end\": true", 1);
+    let both = load_text("both.sinew.json", &text).unwrap();
+    let (problem, rested) = both.to_problem(model.clone()).unwrap();
+    assert_eq!(problem.ties.len(), 2 * problem.dofs.len());
+    assert!(both.at_rest.holds(&rested, 0.0));
+    let end_pose = |mo: &sinew_optim::motion::SplineMotion| mo.control.chunks(m).map(|c| c[m - 1]).collect::<Vec<_>>();
+    assert_eq!(end_pose(&rested), end_pose(&motion));
+    // A project without the field is free at both ends and poses no ties.
+    let text = KICK_JSON.replacen("\"start\": true", "\"start\": false", 1);
+    let free = load_text("free.sinew.json", &text).unwrap();
+    assert!(free.at_rest.is_free() && !free.to_json_string().unwrap().contains("at_rest"));
+    assert!(free.to_problem(model).unwrap().0.ties.is_empty());
+    // An unknown condition names the field and its line.
+    let err = kick_error("\"end\": false", "\"middle\": false");
+    assert!(err.to_string().contains("unknown field `middle`"), "{err}");
+    assert_eq!(err.line, Some(kick_line("\"end\": false")), "{err}");
 }
 
 /// The left and the right sole's vertices in the posture `pose` (values of `dofs`, others

@@ -46,7 +46,7 @@ use sinew_optim::sample::SampleWorkspace;
 use sinew_optim::spacetime::{OptimizeProgress, optimize_with_progress};
 
 use super::muscle_edit_args::MuscleEditArgs;
-use super::project_overrides::{SolverOverrides, load_project};
+use super::project_overrides::{AtRestArg, SolverOverrides, load_project};
 
 /// Exit status of an optimization that ends infeasible.
 pub const EXIT_INFEASIBLE: u8 = 2;
@@ -82,6 +82,10 @@ pub struct OptimizeArgs {
     /// closeness`.
     #[arg(long)]
     pub weights: Option<String>,
+    /// Which ends of the motion are at rest, every DOF's velocity zero there (overrides the
+    /// project's at_rest; the solvers keep it).
+    #[arg(long, value_enum)]
+    pub at_rest: Option<AtRestArg>,
     /// Strength edits, added to the project's own.
     #[command(flatten)]
     pub edits: MuscleEditArgs,
@@ -209,6 +213,7 @@ pub fn run(args: OptimizeArgs) -> Result<ExitCode, String> {
         samples: args.samples,
         epsilon: args.epsilon,
         max_iterations: None,
+        at_rest: args.at_rest,
     };
     let (project, model) = load_project(&args.project, &args.edits, overrides)?;
     let max_iterations = args.max_iterations.unwrap_or(project.solver.max_iterations);

@@ -3,7 +3,9 @@
 
 use std::path::Path;
 
+use clap::ValueEnum;
 use sinew_core::Model;
+use sinew_optim::at_rest::AtRest;
 use sinew_optim::project::Project;
 
 use super::muscle_edit_args::MuscleEditArgs;
@@ -17,6 +19,31 @@ pub struct SolverOverrides {
     pub epsilon: Option<f64>,
     /// `--max-iterations`, stored as solver.max_iterations.
     pub max_iterations: Option<u64>,
+    /// `--at-rest`: the project's at_rest.
+    pub at_rest: Option<AtRestArg>,
+}
+
+/// `--at-rest`: which ends of the motion are at rest (every DOF's velocity zero there).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum AtRestArg {
+    /// Neither end.
+    None,
+    /// The start (t = 0).
+    Start,
+    /// The end (t = t_f).
+    End,
+    /// Both ends.
+    Both,
+}
+
+impl AtRestArg {
+    /// The rest conditions.
+    pub fn conditions(self) -> AtRest {
+        AtRest {
+            start: matches!(self, Self::Start | Self::Both),
+            end: matches!(self, Self::End | Self::Both),
+        }
+    }
 }
 
 /// Loads `path` with its model, adds `edits` and applies `overrides`; a bad override is
@@ -39,11 +66,15 @@ pub fn load_project(
     if let Some(n) = overrides.max_iterations {
         project.solver.max_iterations = n;
     }
+    if let Some(rest) = overrides.at_rest {
+        project.at_rest = rest.conditions();
+    }
     if let Err((field, message)) = project.check() {
         let option = match field.as_str() {
             "solver.n_samples" => "--samples",
             "solver.epsilon" => "--epsilon",
             "solver.max_iterations" => "--max-iterations",
+            "at_rest" => "--at-rest",
             _ => field.as_str(),
         };
         return Err(format!("{option}: {message}"));

@@ -17,7 +17,7 @@ use sinew_optim::project::{RunReport, base_dir};
 use sinew_optim::repair::{RepairProgress, repair};
 
 use super::muscle_edit_args::MuscleEditArgs;
-use super::project_overrides::{SolverOverrides, load_project};
+use super::project_overrides::{AtRestArg, SolverOverrides, load_project};
 
 /// Exit status of a repair that ends infeasible.
 pub const EXIT_INFEASIBLE: u8 = 2;
@@ -42,6 +42,10 @@ pub struct RepairArgs {
     /// SQP iteration limit (overrides solver.max_iterations).
     #[arg(long)]
     pub max_iterations: Option<u64>,
+    /// Which ends of the motion are at rest, every DOF's velocity zero there (overrides the
+    /// project's at_rest; the solvers keep it).
+    #[arg(long, value_enum)]
+    pub at_rest: Option<AtRestArg>,
     /// Strength edits, added to the project's own.
     #[command(flatten)]
     pub edits: MuscleEditArgs,
@@ -53,6 +57,7 @@ pub fn run(args: RepairArgs) -> Result<ExitCode, String> {
         samples: args.samples,
         epsilon: args.epsilon,
         max_iterations: args.max_iterations,
+        at_rest: args.at_rest,
     };
     let (project, model) = load_project(&args.project, &args.edits, overrides)?;
     let (problem, motion) = project.to_problem(model)?;

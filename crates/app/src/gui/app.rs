@@ -206,7 +206,8 @@ impl SinewApp {
                 (format!("The project's keyframes cannot be edited: {e}"), true),
             ),
         };
-        let editor = KeyframeEditor::new(keyframes, sliders, state.original.control_points);
+        let editor =
+            KeyframeEditor::new(keyframes, sliders, state.original.control_points).with_at_rest(state.project.at_rest);
         let motion = state.original.clone();
         let q = state.problem.body.model.default_coordinates();
         let solver = SolverPanel::new(&state);

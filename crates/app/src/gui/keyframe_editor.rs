@@ -13,6 +13,7 @@ use std::time::{Duration, Instant};
 use eframe::egui::{self, Key, RichText, SliderClamping};
 use sinew_core::Model;
 use sinew_core::model::MotionType;
+use sinew_optim::at_rest::AtRest;
 use sinew_optim::motion::{Keyframe, SplineMotion};
 use sinew_optim::project::{ByDof, ProjectKeyframe};
 
@@ -140,6 +141,7 @@ pub struct KeyframeEditor {
     repair_while_editing: bool,
     sliders: Vec<DofSlider>,
     control_points: usize,
+    at_rest: AtRest,
     last_refit: Option<Duration>,
     longest_refit: Duration,
 }
@@ -160,9 +162,22 @@ impl KeyframeEditor {
             repair_while_editing: true,
             sliders,
             control_points,
+            at_rest: AtRest::default(),
             last_refit: None,
             longest_refit: Duration::ZERO,
         }
+    }
+
+    /// The editor refitting motions at rest where `at_rest` asks (the project's conditions).
+    pub fn with_at_rest(mut self, at_rest: AtRest) -> Self {
+        self.at_rest = at_rest;
+        self
+    }
+
+    /// The rest conditions every refit keeps.
+    #[cfg(test)]
+    pub fn at_rest(&self) -> AtRest {
+        self.at_rest
     }
 
     /// The keyframes, sorted by u.
@@ -258,7 +273,7 @@ impl KeyframeEditor {
         let mut keyframes = self.keyframes.clone();
         change(&mut keyframes)?;
         let start = Instant::now();
-        let motion = keyframe_set::refit(&keyframes, self.control_points, t_f)?;
+        let motion = keyframe_set::refit(&keyframes, self.control_points, t_f, self.at_rest)?;
         let took = start.elapsed();
         self.last_refit = Some(took);
         self.longest_refit = self.longest_refit.max(took);
@@ -578,6 +593,15 @@ impl KeyframeEditor {
                 .weak()
                 .small(),
             );
+        }
+        if let Some(rest) = self.at_rest.describe() {
+            ui.label(
+                RichText::new(format!(
+                    "The motion {rest} (the project's at_rest): every refit and repair keeps it."
+                ))
+                .weak(),
+            )
+            .on_hover_text("Every DOF's velocity is zero there: the first two (or last two) control points are equal");
         }
         ui.add_space(6.0);
         let Some(index) = self.selected.filter(|&i| i < self.keyframes.len()) else {

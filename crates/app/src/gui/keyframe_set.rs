@@ -1,14 +1,15 @@
 //! The keyframe edits themselves, without any UI: add, retime, delete and set a value, each
 //! checked (every refusal is an error message for the status bar, never a panic), and the refit
 //! of the motion from the keyframes: the smoothest spline through them
-//! ([`SplineMotion::from_keyframes`], the fit the shipped projects were built with), with the
-//! project's number of control points and the motion's current t_f, checked to pass through
-//! every keyframe.
+//! ([`SplineMotion::from_keyframes_at_rest`], the fit the shipped projects were built with), with
+//! the project's number of control points, its rest conditions and the motion's current t_f,
+//! checked to pass through every keyframe.
 //!
 //! Keyframes are kept sorted by u. A keyframe at u = 0 or u = 1 is pinned there (it is the
 //! motion's first or last posture); the others move between their neighbours, at least
 //! [`MIN_GAP`] from them.
 
+use sinew_optim::at_rest::AtRest;
 use sinew_optim::motion::{Keyframe, SplineMotion};
 
 /// Smallest distance between two keyframes, as a fraction of t_f (10 ms on the 1 s kick).
@@ -49,10 +50,10 @@ pub fn pose_at(motion: &SplineMotion, u: f64) -> Vec<f64> {
     q
 }
 
-/// The smoothest spline through `keyframes` with `control_points` per DOF over `t_f` seconds,
-/// checked to pass through every keyframe within [`FIT_TOLERANCE`].
-pub fn refit(keyframes: &[Keyframe], control_points: usize, t_f: f64) -> Result<SplineMotion, String> {
-    let motion = SplineMotion::from_keyframes(keyframes, control_points, t_f)?;
+/// The smoothest spline through `keyframes` with `control_points` per DOF over `t_f` seconds, at
+/// rest where `rest` asks, checked to pass through every keyframe within [`FIT_TOLERANCE`].
+pub fn refit(keyframes: &[Keyframe], control_points: usize, t_f: f64, rest: AtRest) -> Result<SplineMotion, String> {
+    let motion = SplineMotion::from_keyframes_at_rest(keyframes, control_points, t_f, rest)?;
     if motion.control.iter().any(|c| !c.is_finite()) {
         return Err("the keyframe fit gave a non-finite control point".into());
     }
@@ -247,7 +248,7 @@ mod tests {
     #[test]
     fn refit_passes_through_the_keyframes_and_refuses_what_a_cubic_cannot_do() {
         let kfs = vec![k(0.0, 0.0), k(0.3, 0.9), k(0.7, -0.4), k(1.0, 1.0)];
-        let m = refit(&kfs, 6, 1.3).unwrap();
+        let m = refit(&kfs, 6, 1.3, AtRest::default()).unwrap();
         assert_eq!((m.control_points, m.dofs, m.t_f), (6, 2, 1.3));
         for kf in &kfs {
             let q = pose_at(&m, kf.u);
@@ -258,9 +259,9 @@ mod tests {
         // Five keyframes inside the first of the three spans of a 6-control-point spline: a
         // cubic has only 4 degrees of freedom there.
         let mut five: Vec<Keyframe> = (0..5).map(|i| k(0.02 + 0.06 * i as f64, (i % 2) as f64)).collect();
-        assert!(refit(&five, 6, 1.0).is_err());
+        assert!(refit(&five, 6, 1.0, AtRest::default()).is_err());
         five.pop();
-        refit(&five, 6, 1.0).unwrap();
+        refit(&five, 6, 1.0, AtRest::default()).unwrap();
         assert!(set_value(&mut five, 0, 9, 0.0).is_err());
         assert!(set_value(&mut five, 0, 0, f64::NAN).is_err());
         set_value(&mut five, 0, 1, 0.25).unwrap();

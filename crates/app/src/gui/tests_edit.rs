@@ -136,7 +136,7 @@ fn adding_a_keyframe_keeps_the_motion_and_dragging_it_retimes_it_as_one_undo_ste
         "the add and the whole drag: two steps"
     );
     let kfs = app.editor().keyframes().to_vec();
-    let expected = refit(&kfs, 6, app.motion().t_f).unwrap();
+    let expected = refit(&kfs, 6, app.motion().t_f, app.editor().at_rest()).unwrap();
     assert_eq!(
         app.motion(),
         &expected,
@@ -498,7 +498,9 @@ fn an_edit_during_a_repair_restarts_it_from_the_edited_motion() {
         started_from.to_vector(),
         {
             let app = harness.state().app();
-            refit(app.editor().keyframes(), 6, 1.0).unwrap().to_vector()
+            refit(app.editor().keyframes(), 6, 1.0, app.editor().at_rest())
+                .unwrap()
+                .to_vector()
         },
         "the repair starts from the refitted motion"
     );
@@ -520,7 +522,7 @@ fn an_edit_during_a_repair_restarts_it_from_the_edited_motion() {
         (kfs[1].pose[app.project().dofs.iter().position(|n| n == "hip_flexion_r").unwrap()] - 40f64.to_radians()).abs()
             < 1e-12
     );
-    let edited = refit(kfs, 6, t_f).unwrap();
+    let edited = refit(kfs, 6, t_f, app.editor().at_rest()).unwrap();
     let start = app.editor().repair_start().expect("a repair runs");
     assert_eq!(start.motion, edited, "the new repair starts from the edited motion");
     assert_eq!(start.keyframes, kfs);

@@ -97,6 +97,8 @@ fn awkward_edit(m: &mut SplineMotion) {
         *c += (i as f64 + 1.0) * std::f64::consts::PI * 1e-7 + 1e-13 / 3.0;
     }
     m.t_f *= 1.0 + 1.0 / 7.0;
+    // Still at rest at the start, as the kick's project asks (opening puts a motion at rest).
+    sinew_optim::kick::KICK_AT_REST.apply(m);
 }
 
 #[test]

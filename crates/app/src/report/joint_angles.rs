@@ -2,8 +2,8 @@
 //! motion (orange) over normalized time u = t/t_f, one small panel per DOF, angles in degrees
 //! and translations in metres. The user's motion is the project's dense `reference` trajectory
 //! when it has one (its frames, times normalized by the last), else the smoothest spline through
-//! its keyframes (`SplineMotion::from_keyframes` with the project's control points, dots at the
-//! keyframes): the θ_u that `sinew optimize --objective closeness` compares against, at equal u
+//! its keyframes (`SplineMotion::from_keyframes_at_rest` with the project's control points and
+//! rest conditions, dots at the keyframes): the θ_u that `sinew optimize --objective closeness` compares against, at equal u
 //! as it does (the motion's t_f may differ from the user's).
 //!
 //! Layout: [`COLUMNS`] panels a row (fewer when the project has fewer DOFs), each
@@ -86,8 +86,13 @@ fn user_motion(project: &Project, curve_u: &[f64]) -> Result<UserMotion, String>
         });
     }
     let keyframes = project.keyframe_poses()?;
-    let spline = SplineMotion::from_keyframes(&keyframes, project.spline.control_points, project.spline.t_f)
-        .map_err(|e| format!("the keyframe-interpolated motion: {e}"))?;
+    let spline = SplineMotion::from_keyframes_at_rest(
+        &keyframes,
+        project.spline.control_points,
+        project.spline.t_f,
+        project.at_rest,
+    )
+    .map_err(|e| format!("the keyframe-interpolated motion: {e}"))?;
     Ok(UserMotion {
         label: format!("the user's motion: {} keyframes (dots) interpolated", keyframes.len()),
         u: curve_u.to_vec(),
