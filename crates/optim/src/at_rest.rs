@@ -41,7 +41,8 @@ impl AtRest {
         }
     }
 
-    /// The pairs (i, j) of control-point indices within one DOF that are equal.
+    /// The pairs (anchor, follower) of control-point indices within one DOF that are equal: the
+    /// anchor is the end's control point (the posture there), the follower its neighbour.
     pub fn pairs(&self, control_points: usize) -> Vec<(usize, usize)> {
         let m = control_points;
         let mut pairs = Vec::with_capacity(2);
@@ -49,13 +50,14 @@ impl AtRest {
             pairs.push((0, 1));
         }
         if self.end {
-            pairs.push((m - 2, m - 1));
+            pairs.push((m - 1, m - 2));
         }
         pairs
     }
 
-    /// The tied pairs of the optimization vector x = (control points DOF-major, t_f) of a motion
-    /// with `dofs` DOFs and `control_points` per DOF (≥ 4, so the pairs are disjoint).
+    /// The tied pairs (anchor, follower) of the optimization vector x = (control points
+    /// DOF-major, t_f) of a motion with `dofs` DOFs and `control_points` per DOF (≥ 4, so the
+    /// pairs are disjoint).
     pub fn ties(&self, dofs: usize, control_points: usize) -> Vec<(usize, usize)> {
         let pairs = self.pairs(control_points);
         (0..dofs)
@@ -67,17 +69,15 @@ impl AtRest {
             .collect()
     }
 
-    /// Puts `motion` at rest where asked, keeping its end postures: c₁ := c₀ and
-    /// c_{m−2} := c_{m−1} per DOF.
+    /// Puts `motion` at rest where asked, keeping its end postures: each follower takes its
+    /// anchor's value (c₁ := c₀, c_{m−2} := c_{m−1} per DOF).
     pub fn apply(&self, motion: &mut SplineMotion) {
         let m = motion.control_points;
+        let pairs = self.pairs(m);
         for d in 0..motion.dofs {
             let c = &mut motion.control[d * m..(d + 1) * m];
-            if self.start {
-                c[1] = c[0];
-            }
-            if self.end {
-                c[m - 2] = c[m - 1];
+            for &(anchor, follower) in &pairs {
+                c[follower] = c[anchor];
             }
         }
     }
@@ -129,9 +129,9 @@ mod tests {
             start: false,
             end: true,
         };
-        assert_eq!(rest.ties(2, 5), vec![(3, 4), (8, 9)]);
+        assert_eq!(rest.ties(2, 5), vec![(4, 3), (9, 8)]);
         let both = AtRest { start: true, end: true };
-        assert_eq!(both.ties(1, 4), vec![(0, 1), (2, 3)]);
+        assert_eq!(both.ties(1, 4), vec![(0, 1), (3, 2)]);
         assert!(AtRest::default().ties(3, 6).is_empty());
     }
 }

@@ -37,7 +37,8 @@ pub trait ConstrainedProblem {
     fn hessian_blocks(&self) -> Option<Vec<Vec<usize>>> {
         None
     }
-    /// Disjoint pairs (i, j) of variables that every step keeps equal (x₀ must have them equal).
+    /// Disjoint pairs (anchor, follower) of variables that every step keeps equal (a start
+    /// point that has them apart is tied by giving each follower its anchor's value).
     fn ties(&self) -> &[(usize, usize)] {
         &[]
     }

@@ -10,7 +10,7 @@
 //! a few ms this way). The box trust region lives in H's metric (the usual scaled trust region;
 //! with H = I it is the plain box on d). Of x's bounds, only the rows a step inside the box can
 //! reach are posed. The multipliers of the sample rows are those of the same constraints on d.
-//! Tied variables (`ties`: pairs (i, j) with x_i = x_j, which x already satisfies) get the
+//! Tied variables (`ties`: pairs (anchor, follower) with equal values in x) get the
 //! equality rows d_i − d_j = 0, so every step keeps them tied; the returned d has each pair
 //! exactly equal (the interior point leaves a residual of its tolerance).
 
@@ -74,12 +74,11 @@ pub fn with_hessian_restart<T>(
     }
 }
 
-/// Makes each tied pair of `x` equal (their mean): a start point the tie rows can keep.
+/// Makes each tied pair (anchor, follower) of `x` equal: the follower takes the anchor's value
+/// (for a rest condition, the end posture stays). A start point the tie rows can keep.
 pub fn tie(x: &mut [f64], ties: &[(usize, usize)]) {
-    for &(i, j) in ties {
-        let mean = 0.5 * (x[i] + x[j]);
-        x[i] = mean;
-        x[j] = mean;
+    for &(anchor, follower) in ties {
+        x[follower] = x[anchor];
     }
 }
 
@@ -246,8 +245,13 @@ impl StepQp<'_> {
         let mut d: Vec<f64> = (0..n)
             .map(|j| d[j].clamp(self.lower[j] - self.x[j], self.upper[j] - self.x[j]))
             .collect();
-        // Tied pairs exactly equal (their bounds are the same, so the mean stays within them).
-        tie(&mut d, self.ties);
+        // Tied pairs exactly equal: their mean (their bounds are the same, so it stays within
+        // them; the interior point left them a residual of its tolerance apart).
+        for &(i, j) in self.ties {
+            let mean = 0.5 * (d[i] + d[j]);
+            d[i] = mean;
+            d[j] = mean;
+        }
         let mut multipliers = vec![0.0; ns];
         for (r, &i) in posed.iter().enumerate() {
             multipliers[i] = sol.z[n_eq + r];

@@ -433,6 +433,9 @@ impl SinewApp {
             self.time = self.time.min(self.motion.t_f);
             self.outcome = None;
             self.sync_project();
+            if self.editor.at_rest() != self.state.project.at_rest {
+                self.rebuild_at_rest(ctx);
+            }
         }
         if let Some((text, error)) = applied.message {
             self.set_status(text, error);
@@ -1176,6 +1179,18 @@ impl SinewApp {
     fn fresh_colours(&mut self, ctx: &egui::Context) {
         if self.colour_body.take().is_some() {
             self.restart_forces(Arc::clone(&self.state.problem), ctx);
+        }
+    }
+
+    /// The session rebuilt for the editor's rest conditions (an at-rest toggle, or its undo): the
+    /// problem's tied control points change with them.
+    fn rebuild_at_rest(&mut self, ctx: &egui::Context) {
+        let mut project = self.state.project.clone();
+        project.at_rest = self.editor.at_rest();
+        let model = self.state.problem.body.model.clone();
+        match AppState::new(project, model, self.state.source.clone()) {
+            Ok(state) => self.swap_edited_state(state, ctx),
+            Err(e) => self.set_status(format!("Cannot set the rest conditions: {e}"), true),
         }
     }
 

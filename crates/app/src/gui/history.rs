@@ -1,22 +1,25 @@
 //! Undo and redo of the keyframe edits and of accepted repairs: a bounded stack of whole edit
-//! states (the keyframes and the motion), so that what comes back is bit for bit what was there.
+//! states (the keyframes, the motion and its rest conditions), so that what comes back is bit for bit what was there.
 //! A state is small (a few hundred f64 for the shipped examples), so whole copies are simpler and
 //! safer than inverse operations.
 
 use std::collections::VecDeque;
 
+use sinew_optim::at_rest::AtRest;
 use sinew_optim::motion::{Keyframe, SplineMotion};
 
 /// How many steps are kept by default; the oldest is forgotten first.
 pub const DEFAULT_LIMIT: usize = 200;
 
-/// Everything an edit changes: the keyframes and the displayed motion.
+/// Everything an edit changes: the keyframes, the displayed motion and its rest conditions.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EditState {
     /// The keyframes, sorted by u, poses in the motion's DOF order.
     pub keyframes: Vec<Keyframe>,
     /// The displayed motion.
     pub motion: SplineMotion,
+    /// Which ends of the motion are at rest (the project's `at_rest`).
+    pub at_rest: AtRest,
 }
 
 /// One step: what it was called and the state on the other side of it.
@@ -114,6 +117,7 @@ mod tests {
         EditState {
             keyframes: vec![Keyframe { u: 0.0, pose: vec![v] }],
             motion: SplineMotion::constant(&[v], 4, 1.0).unwrap(),
+            at_rest: AtRest::default(),
         }
     }
 

@@ -98,6 +98,9 @@ pub enum EditCommand {
     Redo,
     /// Back to the project's keyframes and this motion (the project's).
     Reset(SplineMotion),
+    /// Start and/or end the motion at rest: the displayed motion is put at rest there (its end
+    /// postures kept) and every later refit and repair keeps it.
+    SetAtRest(AtRest),
 }
 
 impl EditCommand {
@@ -174,8 +177,7 @@ impl KeyframeEditor {
         self
     }
 
-    /// The rest conditions every refit keeps.
-    #[cfg(test)]
+    /// The rest conditions every refit keeps (the session's problem is rebuilt when they change).
     pub fn at_rest(&self) -> AtRest {
         self.at_rest
     }
@@ -238,12 +240,14 @@ impl KeyframeEditor {
         EditState {
             keyframes: self.keyframes.clone(),
             motion: motion.clone(),
+            at_rest: self.at_rest,
         }
     }
 
     fn restore(&mut self, state: EditState, motion: &mut SplineMotion) {
         self.keyframes = state.keyframes;
         *motion = state.motion;
+        self.at_rest = state.at_rest;
         if self.selected.is_some_and(|i| i >= self.keyframes.len()) {
             self.selected = None;
         }
@@ -474,6 +478,32 @@ impl KeyframeEditor {
                     },
                 }
             }
+            EditCommand::SetAtRest(rest) => {
+                self.end_gesture(motion);
+                if rest == self.at_rest {
+                    return Applied::default();
+                }
+                let m = motion.control_points;
+                if self.keyframes.len() + rest.pairs(m).len() > m {
+                    return Applied::error(format!(
+                        "{} keyframes and {} rest conditions need more than the {m} control points per DOF",
+                        self.keyframes.len(),
+                        rest.pairs(m).len()
+                    ));
+                }
+                let before = self.state(motion);
+                self.at_rest = rest;
+                rest.apply(motion);
+                let what = rest
+                    .describe()
+                    .map_or("is free at both ends".to_string(), str::to_string);
+                self.history.record(format!("The motion {what}"), before);
+                Applied {
+                    changed: true,
+                    settled: true,
+                    message: Some((format!("The motion {what} (undo with ctrl+Z)."), false)),
+                }
+            }
             EditCommand::Reset(original) => {
                 self.end_gesture(motion);
                 let before = self.state(motion);
@@ -594,15 +624,16 @@ impl KeyframeEditor {
                 .small(),
             );
         }
-        if let Some(rest) = self.at_rest.describe() {
-            ui.label(
-                RichText::new(format!(
-                    "The motion {rest} (the project's at_rest): every refit and repair keeps it."
-                ))
-                .weak(),
-            )
-            .on_hover_text("Every DOF's velocity is zero there: the first two (or last two) control points are equal");
-        }
+        ui.horizontal(|ui| {
+            let (mut start, mut end) = (self.at_rest.start, self.at_rest.end);
+            let hint = "Every DOF's velocity zero there (the first or last two control points equal); every \
+                        refit and repair keeps it";
+            ui.checkbox(&mut start, "Start at rest").on_hover_text(hint);
+            ui.checkbox(&mut end, "End at rest").on_hover_text(hint);
+            if (start, end) != (self.at_rest.start, self.at_rest.end) {
+                out.push(EditCommand::SetAtRest(AtRest { start, end }));
+            }
+        });
         ui.add_space(6.0);
         let Some(index) = self.selected.filter(|&i| i < self.keyframes.len()) else {
             ui.label(RichText::new("Click a diamond on the timeline to edit its keyframe.").weak());

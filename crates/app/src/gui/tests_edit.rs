@@ -685,3 +685,46 @@ fn foot_height_at(app: &SinewApp, pose: &[f64], foot: usize) -> f32 {
     sinew_core::kinematics::update_kinematics(model, &mut kin, &q);
     kin.point(foot, glam::DVec3::ZERO).y as f32
 }
+
+#[test]
+fn end_at_rest_is_one_undo_step_and_rebuilds_the_problem() {
+    let mut harness = harness(|_| {}, false);
+    let before = harness.state().app().motion().clone();
+    let dofs = harness.state().app().state().problem.dofs.len();
+    {
+        let app = harness.state().app();
+        assert!(
+            app.editor().at_rest().start && !app.editor().at_rest().end,
+            "the kick starts at rest"
+        );
+        assert_eq!(app.state().problem.ties.len(), dofs);
+    }
+    harness.get_by_label("End at rest").click();
+    harness.run_steps(2);
+    let app = harness.state().app();
+    let both = sinew_optim::at_rest::AtRest { start: true, end: true };
+    assert_eq!(app.editor().at_rest(), both);
+    assert_eq!(app.project().at_rest, both, "the project says so (and saves it)");
+    assert_eq!(app.state().problem.ties.len(), 2 * dofs, "the solvers keep both ends");
+    assert!(both.holds(app.motion(), 0.0), "the displayed motion ends at rest");
+    let m = before.control_points;
+    for d in 0..before.dofs {
+        assert_eq!(
+            app.motion().control[d * m + m - 1],
+            before.control[d * m + m - 1],
+            "end posture kept"
+        );
+        assert_eq!(
+            app.motion().control[d * m..d * m + m - 2],
+            before.control[d * m..d * m + m - 2]
+        );
+    }
+    assert!(app.status().0.contains("starts and ends at rest"), "{}", app.status().0);
+    // Undo: the motion, the conditions and the problem come back.
+    harness.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+    harness.run_steps(2);
+    let app = harness.state().app();
+    assert_eq!(app.motion(), &before);
+    assert!(!app.editor().at_rest().end && !app.project().at_rest.end);
+    assert_eq!(app.state().problem.ties.len(), dofs);
+}
