@@ -152,13 +152,33 @@ fn the_kick_goes_out_and_back() {
     for (a, b) in p.motion().unwrap().control.iter().zip(&free.control) {
         assert!((a - b).abs() < 1e-9, "{a} vs {b}");
     }
-    // It exports the same postures at the keyframes (the first and last rows).
-    let (code, _, err) = sinew(&["export", s(&back), "--out", s(&mot2)]);
+    // Asked for (`--at-rest start`), it is: the same spline as the kick's, up to the fit, and it
+    // exports the same motion.
+    let rested = dir.join("rested.sinew.json");
+    let (code, _, err) = sinew(&[
+        "import",
+        s(&mot),
+        "--keyframes",
+        &n_k,
+        "--stance",
+        "left",
+        "--at-rest",
+        "start",
+        "--out",
+        s(&rested),
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    let p = Project::load(&rested).unwrap();
+    assert_eq!(p.at_rest, kick.at_rest);
+    for (a, b) in p.motion().unwrap().control.iter().zip(&kick.motion().unwrap().control) {
+        assert!((a - b).abs() < 1e-9, "{a} vs {b}");
+    }
+    let (code, _, err) = sinew(&["export", s(&rested), "--out", s(&mot2)]);
     assert_eq!(code, Some(0), "{err}");
     let table2 = Storage::read(&mot2).unwrap();
     assert_eq!(table2.n_rows(), table.n_rows());
     for c in 0..table.labels.len() {
-        for r in [0, table.n_rows() - 1] {
+        for r in 0..table.n_rows() {
             assert!((table2.value(r, c) - table.value(r, c)).abs() < 1e-9);
         }
     }

@@ -67,9 +67,44 @@ fn help_lists_the_skeleton_options() {
         "mixamo",
         "cmu-3dsmax",
         "sinew",
+        "--at-rest",
     ] {
         assert!(out.contains(opt), "{opt}: {out}");
     }
+}
+
+#[test]
+fn a_capture_imported_at_rest_is_fitted_at_rest_and_says_so() {
+    let dir = scratch("skeleton_import_at_rest");
+    let (rested, free) = (dir.join("rested.sinew.json"), dir.join("free.sinew.json"));
+    let walk = fixture("bvh/cmu_12_01_walk.bvh");
+    for (out, rest) in [(&rested, "both"), (&free, "none")] {
+        let (code, _, err) = sinew(&[
+            "import",
+            &walk,
+            "--control-points",
+            "20",
+            "--at-rest",
+            rest,
+            "--out",
+            s(out),
+        ]);
+        assert_eq!(code, Some(0), "{err}");
+    }
+    let rested = Project::load(&rested).unwrap();
+    let free = Project::load(&free).unwrap();
+    assert!(rested.at_rest.start && rested.at_rest.end);
+    assert!(free.at_rest.is_free());
+    let (r, f) = (rested.motion().unwrap(), free.motion().unwrap());
+    assert!(rested.at_rest.holds(&r, 0.0), "both ends at rest exactly");
+    assert!(
+        !rested.at_rest.holds(&f, 1e-6),
+        "the free fit moves at the ends (the walk does)"
+    );
+    // The capture itself (the closeness objective's θ_u) is kept as it is: only the spline
+    // fitted to it is at rest.
+    assert_eq!(rested.reference, free.reference);
+    assert_eq!(rested.keyframes, free.keyframes);
 }
 
 #[test]

@@ -25,6 +25,7 @@ use sinew_core::coordinate_table::{AngleUnits, coordinates_from_storage};
 use sinew_core::model::MotionType;
 use sinew_core::storage::Storage;
 
+use crate::at_rest::AtRest;
 use crate::contact::{ContactSchedule, Stance};
 use crate::motion::{Keyframe, SplineMotion};
 use crate::project::{ByDof, DEFAULT_SAMPLES, DEFAULT_T_F_RANGE, Project, ReferenceTrajectory};
@@ -160,6 +161,8 @@ pub struct ImportSettings {
     pub stance: Stance,
     /// The project's `model` field: `"default"` or a path relative to the project file.
     pub model_ref: String,
+    /// The project's rest conditions (the keyframe fit keeps them).
+    pub at_rest: AtRest,
 }
 
 impl Default for ImportSettings {
@@ -170,6 +173,7 @@ impl Default for ImportSettings {
             control_points: 6,
             stance: Stance::Both,
             model_ref: crate::project::DEFAULT_MODEL_REF.into(),
+            at_rest: AtRest::default(),
         }
     }
 }
@@ -276,7 +280,7 @@ pub fn project_from_storage(
             }
         })
         .collect();
-    let motion = SplineMotion::from_keyframes(&keyframes, settings.control_points, t_f)?;
+    let motion = SplineMotion::from_keyframes_at_rest(&keyframes, settings.control_points, t_f, settings.at_rest)?;
     let mut project = Project::new(
         &settings.model_ref,
         model,
@@ -285,6 +289,7 @@ pub fn project_from_storage(
         ContactSchedule::constant(settings.stance),
         &motion,
     )?;
+    project.at_rest = settings.at_rest;
     // Every frame, as the closeness objective's θ_u (eqs 36–37): the keyframes and the spline
     // through them keep only a few of them.
     project.reference = Some(ReferenceTrajectory {

@@ -5,14 +5,29 @@
 //! Per DOF, the control points `c` minimize `Σᵢ (Σⱼ cⱼ Bⱼ(uᵢ) − yᵢ)² + ρ Σⱼ (cⱼ₋₁ − 2cⱼ + cⱼ₊₁)²`
 //! over the samples `(uᵢ, yᵢ)`, with a tiny ρ (1e-9 per sample per control point) that only
 //! decides where the samples leave a control point undetermined (more control points than the
-//! samples support). The normal equations are solved by Cholesky.
+//! samples support). The normal equations are solved by Cholesky. Rest conditions
+//! ([`AtRest`]) are imposed by eliminating each follower control point (it is its anchor), so
+//! the fit is the best among the motions at rest there.
 
+use crate::at_rest::AtRest;
 use crate::bspline::CubicBasis;
 use crate::motion::SplineMotion;
 
 /// The motion with `control_points` per DOF that best fits `values[d][i]` at normalized times
 /// `u[i]` (in [0, 1]) in least squares (see the module doc), ending at `t_f` seconds.
 pub fn fit_samples(u: &[f64], values: &[Vec<f64>], control_points: usize, t_f: f64) -> Result<SplineMotion, String> {
+    fit_samples_at_rest(u, values, control_points, t_f, AtRest::default())
+}
+
+/// [`fit_samples`] among the motions at rest where `rest` asks (c₁ = c₀ and/or c_{m−2} =
+/// c_{m−1} per DOF, exactly).
+pub fn fit_samples_at_rest(
+    u: &[f64],
+    values: &[Vec<f64>],
+    control_points: usize,
+    t_f: f64,
+    rest: AtRest,
+) -> Result<SplineMotion, String> {
     let basis = CubicBasis::new(control_points)?;
     let m = control_points;
     if u.is_empty() {
@@ -47,17 +62,40 @@ pub fn fit_samples(u: &[f64], values: &[Vec<f64>], control_points: usize, t_f: f
             }
         }
     }
-    let factor = cholesky(&normal, m).ok_or("the spline fit is singular")?;
+    // c = T z: each control point is a free variable, or its anchor's (a follower). The reduced
+    // normal matrix is Tᵀ N T and the reduced right-hand side Tᵀ r.
+    let mut of = vec![usize::MAX; m];
+    for &(anchor, follower) in &rest.pairs(m) {
+        of[follower] = anchor;
+    }
+    let free: Vec<usize> = (0..m).filter(|&j| of[j] == usize::MAX).collect();
+    let mut index = vec![0; m];
+    for (k, &j) in free.iter().enumerate() {
+        index[j] = k;
+    }
+    for j in 0..m {
+        if of[j] != usize::MAX {
+            index[j] = index[of[j]];
+        }
+    }
+    let n = free.len();
+    let mut reduced = vec![0.0; n * n];
+    for i in 0..m {
+        for j in 0..m {
+            reduced[index[i] * n + index[j]] += normal[i * m + j];
+        }
+    }
+    let factor = cholesky(&reduced, n).ok_or("the spline fit is singular")?;
     let mut control = Vec::with_capacity(values.len() * m);
     for v in values {
-        let mut rhs = vec![0.0; m];
+        let mut rhs = vec![0.0; n];
         for (at, &y) in rows.iter().zip(v) {
             for a in 0..4 {
-                rhs[at.first + a] += at.value[a] * y;
+                rhs[index[at.first + a]] += at.value[a] * y;
             }
         }
-        solve(&factor, &mut rhs, m);
-        control.extend_from_slice(&rhs);
+        solve(&factor, &mut rhs, n);
+        control.extend((0..m).map(|j| rhs[index[j]]));
     }
     Ok(SplineMotion {
         control_points: m,
@@ -142,5 +180,58 @@ mod tests {
         assert!(fit_samples(&[0.0], &[vec![f64::NAN]], 6, 1.0).is_err());
         assert!(fit_samples(&[0.0, 1.0], &[vec![1.0]], 6, 1.0).is_err());
         assert!(fit_samples(&[0.0, 1.0], &[vec![1.0, 2.0]], 3, 1.0).is_err());
+    }
+
+    #[test]
+    fn a_fit_at_rest_is_the_best_among_motions_at_rest() {
+        // Samples of a motion at rest at both ends come back as that motion, at rest exactly.
+        let truth = SplineMotion {
+            control_points: 7,
+            dofs: 1,
+            control: vec![0.2, 0.2, -0.5, 2.0, 0.3, 1.0, 1.0],
+            t_f: 2.0,
+        };
+        let u: Vec<f64> = (0..=40).map(|i| i as f64 / 40.0).collect();
+        let sample = |m: &SplineMotion, x: f64| {
+            let (mut q, mut qd, mut qdd) = ([0.0], [0.0], [0.0]);
+            m.evaluate(&m.basis(), x, &mut q, &mut qd, &mut qdd);
+            q[0]
+        };
+        let y: Vec<f64> = u.iter().map(|&x| sample(&truth, x)).collect();
+        let both = AtRest { start: true, end: true };
+        let fit = fit_samples_at_rest(&u, &[y], 7, 2.0, both).unwrap();
+        assert!(both.holds(&fit, 0.0));
+        for (a, b) in fit.control.iter().zip(&truth.control) {
+            assert!((a - b).abs() < 1e-6, "{a} vs {b}");
+        }
+        // A ramp (moving at both ends): at rest at the start, the fit starts flat and misses
+        // the first samples a little; free, it follows the ramp exactly.
+        let ramp: Vec<f64> = u.clone();
+        let start = AtRest {
+            start: true,
+            end: false,
+        };
+        let rested = fit_samples_at_rest(&u, std::slice::from_ref(&ramp), 7, 1.0, start).unwrap();
+        let free = fit_samples(&u, std::slice::from_ref(&ramp), 7, 1.0).unwrap();
+        assert!(start.holds(&rested, 0.0) && !start.holds(&free, 1e-6));
+        let sse = |m: &SplineMotion| {
+            u.iter()
+                .zip(&ramp)
+                .map(|(&x, y)| (sample(m, x) - y).powi(2))
+                .sum::<f64>()
+        };
+        assert!(
+            sse(&free) < 1e-12 && sse(&rested) > 1e-6,
+            "{} {}",
+            sse(&free),
+            sse(&rested)
+        );
+        // Still the best at rest: moving the start pair together makes it worse.
+        for delta in [-1e-3, 1e-3] {
+            let mut moved = rested.clone();
+            moved.control[0] += delta;
+            moved.control[1] += delta;
+            assert!(sse(&moved) > sse(&rested));
+        }
     }
 }

@@ -47,9 +47,10 @@ use sinew_optim::project::{
 
 use super::Angles;
 use super::export::extension;
+use super::project_overrides::AtRestArg;
 use crate::contact_detection::detect_contacts;
 use crate::model_source::load_model;
-use sinew_optim::spline_fit::fit_samples;
+use sinew_optim::spline_fit::fit_samples_at_rest;
 
 /// The stance of the imported project's contact schedule.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -97,6 +98,10 @@ pub struct ImportArgs {
     /// Control points per DOF of the fitted spline (≥ 4, ≥ --keyframes).
     #[arg(long, default_value_t = 6)]
     pub control_points: usize,
+    /// Which ends of the motion are at rest, every DOF's velocity zero there: the fitted spline
+    /// keeps it (the best such fit), and so do the solvers (the project's at_rest).
+    #[arg(long, value_enum, default_value = "none")]
+    pub at_rest: AtRestArg,
     /// Which feet support the body: throughout (the contact schedule is constant), or `auto`
     /// (skeleton files): phases read off the fitted frames.
     #[arg(long, value_enum, default_value = "both")]
@@ -254,6 +259,7 @@ fn import_table(args: &ImportArgs, stance: Stance, model_ref: String) -> Result<
         control_points: args.control_points,
         stance,
         model_ref,
+        at_rest: args.at_rest.conditions(),
     };
     let imported = project_from_storage(&model, &table, &settings)?;
     if !imported.unmatched_columns.is_empty() {
@@ -366,7 +372,8 @@ fn skeleton_project(
         .iter()
         .map(|&c| fit.frames.iter().map(|q| q[c]).collect())
         .collect();
-    let motion = fit_samples(&u, &columns, args.control_points, t_f)?;
+    let at_rest = args.at_rest.conditions();
+    let motion = fit_samples_at_rest(&u, &columns, args.control_points, t_f, at_rest)?;
     // How far the spline is from the frames (rotational DOFs, rad).
     let basis = motion.basis();
     let n = dofs.len();
@@ -396,6 +403,7 @@ fn skeleton_project(
         &motion,
     )?;
     project.planted = contacts.map(|c| c.planted);
+    project.at_rest = at_rest;
     project.reference = Some(ReferenceTrajectory {
         times,
         values: ByDof(project.dofs.iter().cloned().zip(columns).collect()),
