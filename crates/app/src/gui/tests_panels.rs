@@ -387,14 +387,20 @@ fn pointing_at_the_head_names_it_and_a_click_selects_it() {
 fn closeness_weights_are_edited_per_dof_in_the_panel() {
     let mut harness = harness();
     harness.step();
+    // The force pass's results change the side panel's contents when they arrive: let them
+    // arrive first.
+    wait_for_forces(&mut harness);
     harness.state_mut().app_mut().solver_panel_mut().objective = ObjectiveChoice::Closeness;
     harness.run_steps(2);
     harness.get_by_label("closeness weights (all 1)").click();
-    harness.run_steps(2);
-    harness.get_by_label("hip_flexion_r weight").set_value_accesskit(2.5);
-    harness.run_steps(2);
+    // Let the section finish opening (its animation) before setting a value in it: on a loaded
+    // 2-core CI run the value set two frames after the click was once not taken; the cause was
+    // not pinned down, so the test also waited for the force pass above.
+    step_until(&mut harness, Duration::from_millis(300), |_| false);
     let dofs = harness.state().app().project().dofs.clone();
     let hip = dofs.iter().position(|d| d == "hip_flexion_r").expect("hip_flexion_r");
+    harness.get_by_label("hip_flexion_r weight").set_value_accesskit(2.5);
+    harness.run_steps(2);
     let weights = harness.state().app().solver_panel().closeness_weights.clone();
     assert_eq!(weights[hip], 2.5);
     assert_eq!(weights.iter().filter(|w| **w != 1.0).count(), 1);
