@@ -103,17 +103,22 @@ fn the_kick_goes_out_and_back() {
     // keyframes the kick was fitted to only by the fit's rounding).
     let kick = Project::load(Path::new(KICK)).unwrap();
     let n_k = kick.keyframes.len().to_string();
-    let (code, _, err) = sinew(&[
-        "import",
-        s(&mot),
-        "--keyframes",
-        &n_k,
-        "--stance",
-        "left",
-        "--out",
-        s(&back),
-    ]);
-    assert_eq!(code, Some(0), "{err}");
+    let import = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "import",
+            s(&mot),
+            "--keyframes",
+            &n_k,
+            "--stance",
+            "left",
+            "--out",
+            s(out),
+        ];
+        args.extend_from_slice(extra);
+        let (code, _, err) = sinew(&args);
+        assert_eq!(code, Some(0), "{err}");
+    };
+    import(&back, &[]);
     let p = Project::load(&back).unwrap();
     assert_eq!(p.dofs, kick.dofs);
     assert_eq!(p.spline.t_f, kick.spline.t_f);
@@ -155,19 +160,7 @@ fn the_kick_goes_out_and_back() {
     // Asked for (`--at-rest start`), it is: the same spline as the kick's, up to the fit, and it
     // exports the same motion.
     let rested = dir.join("rested.sinew.json");
-    let (code, _, err) = sinew(&[
-        "import",
-        s(&mot),
-        "--keyframes",
-        &n_k,
-        "--stance",
-        "left",
-        "--at-rest",
-        "start",
-        "--out",
-        s(&rested),
-    ]);
-    assert_eq!(code, Some(0), "{err}");
+    import(&rested, &["--at-rest", "start"]);
     let p = Project::load(&rested).unwrap();
     assert_eq!(p.at_rest, kick.at_rest);
     for (a, b) in p.motion().unwrap().control.iter().zip(&kick.motion().unwrap().control) {

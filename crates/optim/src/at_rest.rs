@@ -55,6 +55,19 @@ impl AtRest {
         pairs
     }
 
+    /// Whether `keyframes` keyframes and these conditions fit a spline of `control_points` per
+    /// DOF (each is one equality of the fit); the error says what does not fit.
+    pub fn check_room(&self, keyframes: usize, control_points: usize) -> Result<(), String> {
+        let conditions = self.pairs(control_points).len();
+        if keyframes + conditions > control_points {
+            return Err(format!(
+                "{keyframes} keyframes and {conditions} rest conditions but only {control_points} control points \
+                 per DOF: raise the control points"
+            ));
+        }
+        Ok(())
+    }
+
     /// The tied pairs (anchor, follower) of the optimization vector x = (control points
     /// DOF-major, t_f) of a motion with `dofs` DOFs and `control_points` per DOF (≥ 4, so the
     /// pairs are disjoint).

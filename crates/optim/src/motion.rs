@@ -127,14 +127,7 @@ impl SplineMotion {
             }
         }
         let pairs = rest.pairs(m);
-        if keyframes.len() + pairs.len() > m {
-            return Err(format!(
-                "{} keyframes and {} rest conditions but only {m} control points per DOF: raise the \
-                 control points",
-                keyframes.len(),
-                pairs.len()
-            ));
-        }
+        rest.check_room(keyframes.len(), m)?;
         let (g1, g2) = gram_matrices(&basis);
         let n_k = keyframes.len();
         let n_c = n_k + pairs.len();

@@ -754,16 +754,9 @@ impl Project {
                 format!("{} keyframes but only {m} control points per DOF", self.keyframes.len()),
             ));
         }
-        let rest_conditions = self.at_rest.pairs(m).len();
-        if self.keyframes.len() + rest_conditions > m {
-            return Err(invalid(
-                "at_rest",
-                format!(
-                    "{} keyframes and {rest_conditions} rest conditions but only {m} control points per DOF",
-                    self.keyframes.len()
-                ),
-            ));
-        }
+        self.at_rest
+            .check_room(self.keyframes.len(), m)
+            .map_err(|e| invalid("at_rest", e))?;
         for (k, kf) in self.keyframes.iter().enumerate() {
             let field = format!("keyframes[{k}]");
             if !(kf.u.is_finite() && (0.0..=1.0).contains(&kf.u)) {

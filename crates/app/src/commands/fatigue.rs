@@ -44,9 +44,10 @@ use sinew_optim::motion::SplineMotion;
 use sinew_optim::objective::{BodyPoint, Objective};
 use sinew_optim::project::{Project, RunReport, base_dir};
 
+use super::at_rest_arg::AtRestArg;
 use super::muscle_edit_args::MuscleEditArgs;
 use super::optimize::build_objective;
-use super::project_overrides::{AtRestArg, SolverOverrides, load_project};
+use super::project_overrides::{SolverOverrides, load_project};
 
 /// Exit status of a run in which a repetition ends infeasible.
 pub const EXIT_INFEASIBLE: u8 = 2;

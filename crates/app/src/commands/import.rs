@@ -46,8 +46,8 @@ use sinew_optim::project::{
 };
 
 use super::Angles;
+use super::at_rest_arg::AtRestArg;
 use super::export::extension;
-use super::project_overrides::AtRestArg;
 use crate::contact_detection::detect_contacts;
 use crate::model_source::load_model;
 use sinew_optim::spline_fit::fit_samples_at_rest;

@@ -2,6 +2,7 @@
 
 mod analyze_fiber;
 mod analyze_muscles;
+mod at_rest_arg;
 mod export;
 mod fatigue;
 mod import;

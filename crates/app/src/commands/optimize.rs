@@ -45,8 +45,9 @@ use sinew_optim::repair::{RepairProgress, repair};
 use sinew_optim::sample::SampleWorkspace;
 use sinew_optim::spacetime::{OptimizeProgress, optimize_with_progress};
 
+use super::at_rest_arg::AtRestArg;
 use super::muscle_edit_args::MuscleEditArgs;
-use super::project_overrides::{AtRestArg, SolverOverrides, load_project};
+use super::project_overrides::{SolverOverrides, load_project};
 
 /// Exit status of an optimization that ends infeasible.
 pub const EXIT_INFEASIBLE: u8 = 2;

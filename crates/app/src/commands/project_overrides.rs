@@ -3,11 +3,10 @@
 
 use std::path::Path;
 
-use clap::ValueEnum;
 use sinew_core::Model;
-use sinew_optim::at_rest::AtRest;
 use sinew_optim::project::Project;
 
+use super::at_rest_arg::AtRestArg;
 use super::muscle_edit_args::MuscleEditArgs;
 
 /// Solver settings given on the command line (each overrides the project's own).
@@ -21,29 +20,6 @@ pub struct SolverOverrides {
     pub max_iterations: Option<u64>,
     /// `--at-rest`: the project's at_rest.
     pub at_rest: Option<AtRestArg>,
-}
-
-/// `--at-rest`: which ends of the motion are at rest (every DOF's velocity zero there).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum AtRestArg {
-    /// Neither end.
-    None,
-    /// The start (t = 0).
-    Start,
-    /// The end (t = t_f).
-    End,
-    /// Both ends.
-    Both,
-}
-
-impl AtRestArg {
-    /// The rest conditions.
-    pub fn conditions(self) -> AtRest {
-        AtRest {
-            start: matches!(self, Self::Start | Self::Both),
-            end: matches!(self, Self::End | Self::Both),
-        }
-    }
 }
 
 /// Loads `path` with its model, adds `edits` and applies `overrides`; a bad override is

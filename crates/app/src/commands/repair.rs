@@ -16,8 +16,9 @@ use sinew_core::atomic_write::write_atomic;
 use sinew_optim::project::{RunReport, base_dir};
 use sinew_optim::repair::{RepairProgress, repair};
 
+use super::at_rest_arg::AtRestArg;
 use super::muscle_edit_args::MuscleEditArgs;
-use super::project_overrides::{AtRestArg, SolverOverrides, load_project};
+use super::project_overrides::{SolverOverrides, load_project};
 
 /// Exit status of a repair that ends infeasible.
 pub const EXIT_INFEASIBLE: u8 = 2;

@@ -67,6 +67,14 @@ impl AppState {
         Self::new(project, model, KICK_SOURCE.to_string())
     }
 
+    /// This session's project with `change` applied, on the same model: the problem rebuilt
+    /// (strength edits, rest conditions).
+    pub fn rebuilt(&self, change: impl FnOnce(&mut Project)) -> Result<Self, String> {
+        let mut project = self.project.clone();
+        change(&mut project);
+        Self::new(project, self.problem.body.model.clone(), self.source.clone())
+    }
+
     /// A session on `project` with its resolved `model`.
     pub fn new(project: Project, model: sinew_core::Model, source: String) -> Result<Self, String> {
         let (problem, original) = project.to_problem(model)?;
@@ -1185,10 +1193,8 @@ impl SinewApp {
     /// The session rebuilt for the editor's rest conditions (an at-rest toggle, or its undo): the
     /// problem's tied control points change with them.
     fn rebuild_at_rest(&mut self, ctx: &egui::Context) {
-        let mut project = self.state.project.clone();
-        project.at_rest = self.editor.at_rest();
-        let model = self.state.problem.body.model.clone();
-        match AppState::new(project, model, self.state.source.clone()) {
+        let at_rest = self.editor.at_rest();
+        match self.state.rebuilt(|p| p.at_rest = at_rest) {
             Ok(state) => self.swap_edited_state(state, ctx),
             Err(e) => self.set_status(format!("Cannot set the rest conditions: {e}"), true),
         }

@@ -484,12 +484,8 @@ impl KeyframeEditor {
                     return Applied::default();
                 }
                 let m = motion.control_points;
-                if self.keyframes.len() + rest.pairs(m).len() > m {
-                    return Applied::error(format!(
-                        "{} keyframes and {} rest conditions need more than the {m} control points per DOF",
-                        self.keyframes.len(),
-                        rest.pairs(m).len()
-                    ));
+                if let Err(e) = rest.check_room(self.keyframes.len(), m) {
+                    return Applied::error(e);
                 }
                 let before = self.state(motion);
                 self.at_rest = rest;

@@ -3,7 +3,7 @@
 //! a weakened, missing or trained muscle). Apply turns them into the project's strength edits
 //! (`MuscleEditSpec { target, scale }`, on top of the project's own; factors multiply, so a
 //! muscle in two edited groups gets both) and rebuilds the session's feasibility problem with the
-//! edited body ([`AppState::new`]).
+//! edited body ([`AppState::rebuilt`]).
 
 use eframe::egui::{self, RichText};
 use sinew_optim::project::MuscleEditSpec;
@@ -109,10 +109,8 @@ impl MuscleGroupPanel {
     /// and its motion otherwise unchanged).
     pub fn edited_state(&self, state: &AppState) -> Result<(AppState, Vec<MuscleEditSpec>), String> {
         let edits = self.edits();
-        let mut project = state.project.clone();
-        project.muscle_edits = self.base.iter().cloned().chain(edits.iter().cloned()).collect();
-        let model = state.problem.body.model.clone();
-        let rebuilt = AppState::new(project, model, state.source.clone())?;
+        let all = self.base.iter().cloned().chain(edits.iter().cloned()).collect();
+        let rebuilt = state.rebuilt(|p| p.muscle_edits = all)?;
         Ok((rebuilt, edits))
     }
 
