@@ -42,6 +42,12 @@ pub trait ConstrainedProblem {
     fn ties(&self) -> &[(usize, usize)] {
         &[]
     }
+    /// Whether the evaluations since the last one with gradients found constraint rows that
+    /// the next evaluation with gradients will append (after the others, which keep their
+    /// places). A solver whose line search failed then re-evaluates its iterate with them.
+    fn has_new_rows(&self) -> bool {
+        false
+    }
 }
 
 /// The state: x and the merit.
@@ -260,6 +266,12 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
             alpha *= 0.5;
         }
         let Some(x_new) = accepted else {
+            if op.has_new_rows() {
+                // The rejected trials met constraints the step QP did not see: pose them.
+                self.j = op
+                    .evaluate(&x, true, &mut self.gj, &mut self.k, &mut self.g)
+                    .map_err(ArgminError::msg)?;
+            }
             self.trust *= 0.25;
             if self.trust < 1e-6 {
                 if self.restarted {
@@ -296,7 +308,10 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
         std::mem::swap(&mut self.gj, &mut self.trial_gj);
         std::mem::swap(&mut self.k, &mut self.trial_k);
         std::mem::swap(&mut self.g, &mut self.trial_g);
-        if alpha == 1.0 && !corrected {
+        // A full step, plain or second-order corrected, was taken: the region was not too
+        // large, so it may grow (a corrected step is no sign of a poor model: the correction
+        // only put back the constraints' curvature along it).
+        if alpha == 1.0 {
             self.trust = (self.trust * 2.0).min(1.0);
         }
         let merit_new = self.merit(self.j, &self.k, eps);

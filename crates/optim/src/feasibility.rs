@@ -16,6 +16,7 @@ use crate::bspline::CubicBasis;
 use rayon::prelude::*;
 
 use crate::contact::{ContactSchedule, Stance};
+use crate::face_cuts::cut_value;
 use crate::force_sharing::FeasibilitySolution;
 use crate::motion::SplineMotion;
 use crate::sample::{
@@ -154,6 +155,30 @@ impl SampleBase {
     pub fn max_forces(&self) -> &[f64] {
         &self.max
     }
+
+    /// The sample's τ_ext per QP row (N·m).
+    pub fn tau_ext_rows(&self) -> &[f64] {
+        &self.solution.tau_ext
+    }
+
+    /// The face cut `nᵀτ − h_C(n)` of this sample (see [`crate::face_cuts`]); `a` is scratch.
+    pub fn cut(&self, muscles_of_dof: &[Vec<usize>], normal: &[f64], a: &mut Vec<f64>) -> f64 {
+        cut_value(
+            muscles_of_dof,
+            normal,
+            &self.terms.tau_rows,
+            &self.terms.arms,
+            &self.min,
+            &self.max,
+            a,
+        )
+    }
+}
+
+/// The face cuts whose gradients one sample's gradient pass also computes.
+struct Cuts<'a> {
+    normals: &'a [Vec<f64>],
+    gradients: &'a mut [Vec<f64>],
 }
 
 /// A motion's evaluation.
@@ -171,6 +196,11 @@ pub struct Evaluation {
     pub planted_residuals: Vec<Vec<f64>>,
     /// ∇ of each of them (per sample, per residual), when asked for.
     pub planted_gradients: Vec<Vec<Vec<f64>>>,
+    /// Input: per sample, the normals of the face cuts whose gradients are wanted (see
+    /// [`crate::face_cuts`]; none when empty).
+    pub cut_normals: Vec<Vec<Vec<f64>>>,
+    /// ∇ of each face cut (per sample, per normal of `cut_normals`), when asked for.
+    pub cut_gradients: Vec<Vec<Vec<f64>>>,
 }
 
 impl Evaluation {
@@ -460,7 +490,14 @@ impl FeasibilityProblem {
         out.gradients.resize(n, Vec::new());
         out.zmp_gradients.resize(n, Vec::new());
         out.planted_gradients.resize(n, Vec::new());
+        out.cut_normals.resize(n, Vec::new());
+        out.cut_gradients.resize(n, Vec::new());
         for i in 0..n {
+            out.cut_gradients[i].resize(out.cut_normals[i].len(), Vec::new());
+            for row in out.cut_gradients[i].iter_mut() {
+                row.clear();
+                row.resize(nv, 0.0);
+            }
             out.gradients[i].clear();
             out.gradients[i].resize(nv, 0.0);
             out.zmp_gradients[i].clear();
@@ -486,11 +523,17 @@ impl FeasibilityProblem {
                 .zip(out.zmp_gradients.par_chunks_mut(chunk))
                 .zip(out.planted_gradients.par_chunks_mut(chunk))
                 .zip(out.bases.par_chunks(chunk))
+                .zip(out.cut_normals.par_chunks(chunk))
+                .zip(out.cut_gradients.par_chunks_mut(chunk))
                 .zip(scratches.into_par_iter())
                 .enumerate()
-                .try_for_each(|(c, ((((g, gz), gp), bases), scratch))| {
+                .try_for_each(|(c, ((((((g, gz), gp), bases), normals), gc), scratch))| {
                     for (k, base) in bases.iter().enumerate() {
-                        self.sample_gradient(base, scratch, t_f, &mut g[k], &mut gz[k], &mut gp[k])
+                        let cuts = Cuts {
+                            normals: &normals[k],
+                            gradients: &mut gc[k],
+                        };
+                        self.sample_gradient(base, scratch, t_f, &mut g[k], &mut gz[k], &mut gp[k], cuts)
                             .map_err(|e| format!("sample {} (u = {:.3}) gradient: {e}", c * chunk + k, base.u))?;
                     }
                     Ok::<(), String>(())
@@ -532,8 +575,13 @@ impl FeasibilityProblem {
         g: &mut [f64],
         gz: &mut [f64],
         gp: &mut [Vec<f64>],
+        cuts: Cuts<'_>,
     ) -> Result<(), String> {
         let body = &self.body;
+        let pattern = &body.pattern.muscles_of_dof;
+        let mut a = Vec::new();
+        let c0: Vec<f64> = cuts.normals.iter().map(|n| base.cut(pattern, n, &mut a)).collect();
+        let mut dc_dt_f = vec![0.0; c0.len()];
         let (q, qd, qdd) = (&base.q[..], &base.qd[..], &base.qdd[..]);
         let (u, stance, dt) = (base.u, base.stance, base.dt);
         let planted = &self.planted[base.phase];
@@ -562,16 +610,40 @@ impl FeasibilityProblem {
             prepare_dynamics_rates(body, scratch, q, &qdp, qdd, stance);
             let gqd = self.delta_k(base, scratch, false) / STEP;
             let zqd = (scratch.terms.zmp_distance - z0) / STEP;
+            // Only τ moves in these directions: the arms and limits stay the base sample's.
+            let cut_at = |scratch: &SampleWorkspace, n: &[f64], a: &mut Vec<f64>| {
+                cut_value(
+                    pattern,
+                    n,
+                    &scratch.terms.tau_rows,
+                    &base.terms.arms,
+                    &base.min,
+                    &base.max,
+                    a,
+                )
+            };
+            let cqd: Vec<f64> = (cuts.normals.iter().zip(&c0))
+                .map(|(n, c)| (cut_at(scratch, n, &mut a) - c) / STEP)
+                .collect();
             qdp[c] = qd[c];
             qddp[c] = qdd[c] + STEP;
             prepare_dynamics_rates(body, scratch, q, qd, &qddp, stance);
             let gqdd = self.delta_k(base, scratch, false) / STEP;
             let zqdd = (scratch.terms.zmp_distance - z0) / STEP;
+            let cqdd: Vec<f64> = (cuts.normals.iter().zip(&c0))
+                .map(|(n, c)| (cut_at(scratch, n, &mut a) - c) / STEP)
+                .collect();
             qddp[c] = qdd[c];
             for a in 0..4 {
                 let j = d * m + at.first + a;
                 g[j] = gqd * at.d1[a] / t_f + gqdd * at.d2[a] / (t_f * t_f);
                 gz[j] = zqd * at.d1[a] / t_f + zqdd * at.d2[a] / (t_f * t_f);
+                for (r, row) in cuts.gradients.iter_mut().enumerate() {
+                    row[j] = cqd[r] * at.d1[a] / t_f + cqdd[r] * at.d2[a] / (t_f * t_f);
+                }
+            }
+            for r in 0..c0.len() {
+                dc_dt_f[r] += cqd[r] * (-qd[c] / t_f) + cqdd[r] * (-2.0 * qdd[c] / t_f);
             }
             dk_dt_f += gqd * (-qd[c] / t_f) + gqdd * (-2.0 * qdd[c] / t_f);
             dz_dt_f += zqd * (-qd[c] / t_f) + zqdd * (-2.0 * qdd[c] / t_f);
@@ -590,6 +662,17 @@ impl FeasibilityProblem {
                 prepare_muscles_crossing(body, scratch, &qp, dt, c)?;
             }
             let gq = self.delta_k(base, scratch, crossed) / STEP;
+            // The arms and limits in the workspace are the base's but for the crossing muscles.
+            let cq: Vec<f64> = (cuts.normals.iter().zip(&c0))
+                .map(|(n, c0)| {
+                    let (arms, min, max) = if crossed {
+                        (&scratch.terms.arms, &scratch.limits.min, &scratch.limits.max)
+                    } else {
+                        (&base.terms.arms, &base.min, &base.max)
+                    };
+                    (cut_value(pattern, n, &scratch.terms.tau_rows, arms, min, max, &mut a) - c0) / STEP
+                })
+                .collect();
             if crossed {
                 for &mu in crossing {
                     scratch.limits.min[mu] = base.min[mu];
@@ -604,6 +687,9 @@ impl FeasibilityProblem {
                 let j = d * m + at.first + a;
                 g[j] += gq * at.value[a];
                 gz[j] += zq * at.value[a];
+                for (r, row) in cuts.gradients.iter_mut().enumerate() {
+                    row[j] += cq[r] * at.value[a];
+                }
                 // Foot positions depend on q only.
                 for (r, row) in gp.iter_mut().enumerate() {
                     row[j] = (scratch.terms.planted_residual[r] - base.terms.planted_residual[r]) / STEP * at.value[a];
@@ -617,9 +703,26 @@ impl FeasibilityProblem {
             prepare_muscles(body, scratch, q, Some(dt * (1.0 + STEP)))?;
             let gdt = self.delta_k(base, scratch, true) / (dt * STEP);
             dk_dt_f += gdt * dt / t_f;
+            for (r, n) in cuts.normals.iter().enumerate() {
+                let t = &scratch.terms;
+                let cdt = (cut_value(
+                    pattern,
+                    n,
+                    &t.tau_rows,
+                    &t.arms,
+                    &scratch.limits.min,
+                    &scratch.limits.max,
+                    &mut a,
+                ) - c0[r])
+                    / (dt * STEP);
+                dc_dt_f[r] += cdt * dt / t_f;
+            }
         }
         g[self.n_variables() - 1] = dk_dt_f;
         gz[self.n_variables() - 1] = dz_dt_f;
+        for (row, v) in cuts.gradients.iter_mut().zip(dc_dt_f) {
+            row[self.n_variables() - 1] = v;
+        }
         scratch.perturbed = [qp, qdp, qddp];
         Ok(())
     }

@@ -9,6 +9,7 @@ use argmin::core::observers::{Observe, ObserverMode};
 use argmin::core::{Error as ArgminError, Executor, KV, State, TerminationReason};
 
 use crate::constrained_sqp::{ConstrainedProblem, ConstrainedSqp, ConstrainedState};
+use crate::face_cuts::FaceCuts;
 use crate::feasibility::{Evaluation, FeasibilityProblem, MotionEvaluator};
 use crate::motion::SplineMotion;
 use crate::objective::Objective;
@@ -24,6 +25,14 @@ use crate::sample::{NO_ZMP_DISTANCE, SampleWorkspace};
 /// boundary, which tells the QP how close each sample is to tipping. J is divided by |J| of the
 /// start motion, so a violation of ε costs about as much as the whole
 /// objective and the ℓ∞ merit cannot trade feasibility for objective.
+///
+/// Each sample's muscle part of √Kᵢ is the distance of its torques from what the muscles can
+/// produce, a polytope whose corners √K rounds off over about 1 N·m — while a step moves the
+/// torques by tens: a step the linearized √Kᵢ allows can end a hundred times over ε at a sample
+/// that was inside, and the trust region then collapses to steps too small to make progress.
+/// So the faces of that polytope met on the way (at samples over the bound, trial points
+/// included) are kept and posed as further rows, `c_n/√k_scale ≤ 1` scaled like the others:
+/// each is implied by Kᵢ ≤ k_scale (see [`crate::face_cuts`]) and is linear in the torques.
 pub struct SpacetimeProblem<'p> {
     problem: &'p FeasibilityProblem,
     objective: &'p Objective,
@@ -31,6 +40,8 @@ pub struct SpacetimeProblem<'p> {
     k_scale: f64,
     j_scale: f64,
     epsilon: f64,
+    cuts: FaceCuts,
+    scratch_arms: Vec<f64>,
 }
 
 impl ConstrainedProblem for SpacetimeProblem<'_> {
@@ -46,6 +57,9 @@ impl ConstrainedProblem for SpacetimeProblem<'_> {
     fn ties(&self) -> &[(usize, usize)] {
         &self.problem.ties
     }
+    fn has_new_rows(&self) -> bool {
+        self.cuts.has_pending()
+    }
     fn epsilon(&self) -> f64 {
         (1.0 + SQRT_OFFSET).sqrt()
     }
@@ -57,7 +71,14 @@ impl ConstrainedProblem for SpacetimeProblem<'_> {
         k: &mut Vec<f64>,
         g: &mut Vec<Vec<f64>>,
     ) -> Result<f64, String> {
-        self.evaluator.evaluate(x, gradients)?;
+        // The sequential pass, then the faces it met, then (posing them first) the gradients.
+        self.evaluator.evaluate(x, false)?;
+        self.cuts.note(&self.evaluator.eval.bases, self.k_scale.sqrt());
+        if gradients {
+            self.cuts.activate();
+            self.evaluator.eval.cut_normals.clone_from(&self.cuts.normals);
+            self.evaluator.evaluate(x, true)?;
+        }
         k.clear();
         k.extend(
             self.evaluator
@@ -93,10 +114,20 @@ impl ConstrainedProblem for SpacetimeProblem<'_> {
                 k.push(bound + (-r - tol) / ZMP_DISTANCE_SCALE);
             }
         }
+        let pattern = &self.problem.body.pattern.muscles_of_dof;
+        let cut_scale = bound / self.k_scale.sqrt();
+        for &(s, r) in &self.cuts.order {
+            let c = self.evaluator.eval.bases[s].cut(pattern, &self.cuts.normals[s][r], &mut self.scratch_arms);
+            k.push(cut_scale * c);
+        }
         if gradients {
             let ns = self.evaluator.eval.samples.len();
             let np: usize = self.evaluator.eval.planted_residuals.iter().map(|r| 2 * r.len()).sum();
-            g.resize(2 * ns + np, Vec::new());
+            g.resize(2 * ns + np + self.cuts.len(), Vec::new());
+            for (row, &(s, r)) in g[2 * ns + np..].iter_mut().zip(&self.cuts.order) {
+                row.clear();
+                row.extend(self.evaluator.eval.cut_gradients[s][r].iter().map(|v| cut_scale * v));
+            }
             let mut row = 2 * ns;
             for rows in &self.evaluator.eval.planted_gradients {
                 for src in rows {
@@ -245,6 +276,8 @@ pub fn optimize_with_progress<F: FnMut(&OptimizeProgress) + 'static>(
         k_scale,
         j_scale,
         epsilon,
+        cuts: FaceCuts::new(problem.n_samples),
+        scratch_arms: Vec::new(),
     };
     let solver = ConstrainedSqp::new(0.1, 10.0, cancel);
     // The iterates the merit function counts as feasible, kept as fall-backs: the ℓ∞ merit

@@ -1,0 +1,123 @@
+//! Face cuts: linear-in-torque lower bounds on a sample's torque excess, for the spacetime SQP.
+//!
+//! At a sample the muscles can produce the torques C = {R f : f^min ≤ f ≤ f^max} (a polytope),
+//! and the feasibility QP's τ_ext = τ − R f* has |τ_ext| ≥ dist(τ, C). For any unit direction n,
+//! the support function h_C(n) = max_{f} nᵀR f = Σ_m max(a_m f^max_m, a_m f^min_m), with
+//! a = Rᵀn, gives the cut
+//!
+//! `c_n(x) = nᵀτ(x) − h_C(n; x) ≤ dist(τ(x), C) ≤ |τ_ext(x)| ≤ √Kᵢ(x)`,
+//!
+//! valid at every motion x, and equal to |τ_ext| at a motion where n is τ_ext's direction (the
+//! QP's nearest point then maximizes nᵀ(·) over C). So `c_n ≤ √(K bound)` is implied by the
+//! constraint Kᵢ ≤ bound: adding it changes no feasible set. What it changes is what the SQP's
+//! linearization sees. √K = dist(τ, C) bends sharply where τ passes a corner of C (its curvature
+//! is 1/dist, ~1 (N·m)⁻¹ at the bound, while a step moves τ by tens of N·m), so a step that the
+//! linearized √K allows can end a hundred times over ε at a sample that was inside; each cut is
+//! one face of C, linear in τ, and as smooth in x as τ, R and the force limits. The spacetime
+//! SQP keeps the faces it meets (the directions of τ_ext at samples over the bound, at trial
+//! points too) and poses each as one more row.
+
+use crate::feasibility::SampleBase;
+
+/// The cut `nᵀτ − h_C(n)` (N·m) for the QP rows' torques `tau_rows`, moment arms `arms`
+/// (`arms[row][k]` of muscle `muscles_of_dof[row][k]`) and force limits `min`, `max` (N).
+/// `a` is scratch for Rᵀn, one entry per muscle.
+pub fn cut_value(
+    muscles_of_dof: &[Vec<usize>],
+    normal: &[f64],
+    tau_rows: &[f64],
+    arms: &[Vec<f64>],
+    min: &[f64],
+    max: &[f64],
+    a: &mut Vec<f64>,
+) -> f64 {
+    a.clear();
+    a.resize(min.len(), 0.0);
+    let mut c = 0.0;
+    for (row, muscles) in muscles_of_dof.iter().enumerate() {
+        let n = normal[row];
+        c += n * tau_rows[row];
+        for (k, &m) in muscles.iter().enumerate() {
+            a[m] += n * arms[row][k];
+        }
+    }
+    for (m, &am) in a.iter().enumerate() {
+        c -= if am > 0.0 { am * max[m] } else { am * min[m] };
+    }
+    c
+}
+
+/// The faces kept per sample, in the order they were added (rows stay where they are, so a
+/// solver's multipliers keep their meaning from one iteration to the next).
+#[derive(Clone, Debug, Default)]
+pub struct FaceCuts {
+    /// Per sample, the unit normals of its faces.
+    pub normals: Vec<Vec<Vec<f64>>>,
+    /// Every face as (sample, index into `normals[sample]`), in the order added.
+    pub order: Vec<(usize, usize)>,
+    /// Faces met but not yet posed, as (sample, normal).
+    pending: Vec<(usize, Vec<f64>)>,
+}
+
+/// Faces kept per sample at most.
+pub const MAX_FACES_PER_SAMPLE: usize = 6;
+/// Two faces whose normals' cosine exceeds this count as the same.
+const SAME_FACE_COSINE: f64 = 0.98;
+
+impl FaceCuts {
+    /// No faces, for `n_samples` samples.
+    pub fn new(n_samples: usize) -> Self {
+        Self {
+            normals: vec![Vec::new(); n_samples],
+            order: Vec::new(),
+            pending: Vec::new(),
+        }
+    }
+
+    /// Notes the face of each sample of an evaluation whose |τ_ext| is at least `threshold`
+    /// (N·m): the direction of its τ_ext. Returns how many new faces were noted.
+    pub fn note(&mut self, bases: &[SampleBase], threshold: f64) -> usize {
+        let mut added = 0;
+        for (i, base) in bases.iter().enumerate().take(self.normals.len()) {
+            let t = base.tau_ext_rows();
+            let norm = t.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if !(norm >= threshold && norm.is_finite()) {
+                continue;
+            }
+            let n: Vec<f64> = t.iter().map(|v| v / norm).collect();
+            let known = self.normals[i]
+                .iter()
+                .chain(self.pending.iter().filter(|(s, _)| *s == i).map(|(_, n)| n))
+                .any(|m| m.iter().zip(&n).map(|(a, b)| a * b).sum::<f64>() > SAME_FACE_COSINE);
+            let room = self.normals[i].len() + self.pending.iter().filter(|(s, _)| *s == i).count();
+            if !known && room < MAX_FACES_PER_SAMPLE {
+                self.pending.push((i, n));
+                added += 1;
+            }
+        }
+        added
+    }
+
+    /// Whether faces were noted that are not posed yet.
+    pub fn has_pending(&self) -> bool {
+        !self.pending.is_empty()
+    }
+
+    /// Poses the noted faces (appended after the others).
+    pub fn activate(&mut self) {
+        for (i, n) in self.pending.drain(..) {
+            self.order.push((i, self.normals[i].len()));
+            self.normals[i].push(n);
+        }
+    }
+
+    /// How many faces are posed.
+    pub fn len(&self) -> usize {
+        self.order.len()
+    }
+
+    /// Whether none is.
+    pub fn is_empty(&self) -> bool {
+        self.order.is_empty()
+    }
+}
