@@ -5,10 +5,11 @@
 //!
 //! The kick starts at rest ([`KICK_AT_REST`]): the body stands still in Fig. 7a when it begins.
 //! Without that condition the velocities at t = 0 are free, and the height optimization (eq 39)
-//! uses them: its kick began with the right knee already extending at about 150°/s (and, asked
-//! to end at rest instead, with the hip flexing at 175°/s) — momentum no muscle paid for, since
-//! K judges each sample's torques and the body never had to reach that speed. It took the ankle
-//! to 1.147 m against the 0.961 m reached from rest (`cargo run --release -p sinew-optim
+//! uses them: its kick begins with the right knee already extending at about 120°/s and the hip
+//! flexing at 90°/s (and, asked to end at rest instead, with the hip flexing at 175°/s) —
+//! momentum no muscle paid for, since K judges each sample's torques and the body never had to
+//! reach that speed. It takes the ankle to 1.244 m against the 1.014 m reached from rest, in 200
+//! iterations each (`cargo run --release -p sinew-optim
 //! --example kick_rest_conditions -- [start] [end]` compares the conditions). The end is left
 //! free, as the paper leaves it.
 

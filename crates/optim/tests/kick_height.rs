@@ -7,11 +7,12 @@
 //!
 //! Not asserted, so printed: the paper's posture at the highest point (less hip flexion and more
 //! knee flexion than the sketch's) and the ankle coming down before the end. After 200
-//! iterations (short of convergence) the peak is 0.960 m at t_f 0.939 s with hip flexion 85.0° →
-//! 84.1° and knee 0.0° → −0.2°, and the last sample (0.950 m) below the peak: the paper's
-//! findings, by margins too small to call them reproduced (a start from a slightly different
-//! sketch — the free fit with c₁ := c₀ — ended at 1.006 m with the hip at 88.4°, the knee at
-//! +2.3° and the peak at the last sample).
+//! iterations (short of convergence) the peak is 1.014 m at t_f 0.911 s with hip flexion 85.0° →
+//! 84.8° (less, as in the paper) but knee 0.0° → +3.8° (straighter, not more flexed), and the
+//! last sample (1.013 m) 1 mm below the peak: not the paper's posture. (Before the spacetime SQP
+//! posed face cuts and grew its trust region after corrected steps, it stopped at 0.960 m with
+//! the knee at −0.2°: which side of the sketch the posture ends on depends on where the
+//! unconverged optimizer stops.)
 
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
