@@ -246,9 +246,26 @@ fn chosen_groups_set_the_force_figure() {
         0.03,
         &[(BLACK, 2000), (MEMBER_0, 500), (MEMBER_1, 500)],
     );
-    // The unrepaired kick is infeasible, and the index says so.
+    // The unrepaired kick is infeasible, and the index says so, and why: K's parts at its
+    // largest add up to max K, mostly torque beyond strength.
     let rows = index_rows(&std::fs::read_to_string(out.join("index.md")).expect("index"));
     assert_eq!(rows["feasible (max K ≤ ε)"], "no");
+    let (_, parts) = rows
+        .iter()
+        .find(|(k, _)| k.starts_with("K's parts at its largest"))
+        .expect("a K's parts row");
+    let part = |name: &str| -> f64 {
+        let rest = &parts[parts.find(name).unwrap_or_else(|| panic!("{name} in {parts}")) + name.len()..];
+        rest.trim_start()
+            .split([',', ' '])
+            .next()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("{name} in {parts}"))
+    };
+    let sum = part("torques beyond strength") + part("balance") + part("planted-foot slip");
+    let max_k: f64 = rows["max K"].trim_end_matches(" N²·m²").parse().expect("max K");
+    assert!((sum - max_k).abs() < 1e-3 * (1.0 + max_k), "{parts} vs max K {max_k}");
+    assert!(parts.contains("(largest: torques beyond strength"), "{parts}");
     assert!(!out.join("fatigue.png").exists());
 }
 

@@ -25,6 +25,36 @@ pub struct SupportPhase {
     pub outline: Vec<DVec2>,
 }
 
+/// One sample's K split into its parts (N²·m²): K = torque + balance + planted.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct KParts {
+    /// |τ_ext|²: torque no muscle (or joint strength) can give.
+    pub torque: f64,
+    /// s²: the ZMP outside the support polygon (eq 16).
+    pub balance: f64,
+    /// The planted-foot term: (body weight × sole slip)².
+    pub planted: f64,
+}
+
+impl KParts {
+    /// The part names, in field order.
+    pub const NAMES: [&'static str; 3] = ["torques beyond strength (τ_ext²)", "balance (s²)", "planted-foot slip"];
+    /// Short names, for legends.
+    pub const SHORT_NAMES: [&'static str; 3] = ["|τ_ext|²", "s² (balance)", "foot slip"];
+
+    /// The parts in field order.
+    pub fn values(&self) -> [f64; 3] {
+        [self.torque, self.balance, self.planted]
+    }
+
+    /// The name of the largest part.
+    pub fn largest(&self) -> &'static str {
+        let v = self.values();
+        let i = (0..3).fold(0, |best, i| if v[i] > v[best] { i } else { best });
+        Self::NAMES[i]
+    }
+}
+
 /// The motion's evaluation at its samples.
 #[derive(Clone, Debug)]
 pub struct MotionReport {
@@ -36,6 +66,9 @@ pub struct MotionReport {
     pub times: Vec<f64>,
     /// Kᵢ (N²·m²).
     pub k: Vec<f64>,
+    /// Kᵢ's parts (N²·m²; they add up to Kᵢ): torques beyond what the muscles and the joints'
+    /// strengths produce (|τ_ext|²), balance (s²), planted-foot slip.
+    pub k_parts: Vec<KParts>,
     /// The ZMP on the floor, (x, z) m, where the ground is pressed.
     pub zmp: Vec<Option<DVec2>>,
     /// Signed distance of the ZMP from the support polygon's boundary (m, negative inside).
@@ -53,6 +86,11 @@ pub struct MotionReport {
 }
 
 impl MotionReport {
+    /// The sample of the largest K (None without samples).
+    pub fn worst_sample(&self) -> Option<usize> {
+        (0..self.k.len()).reduce(|best, i| if self.k[i] > self.k[best] { i } else { best })
+    }
+
     /// max Kᵢ.
     pub fn max_k(&self) -> f64 {
         self.k.iter().copied().fold(0.0, f64::max)
@@ -120,6 +158,15 @@ pub fn evaluate(project: &Project, model: &Model) -> Result<MotionReport, String
         epsilon: project.solver.epsilon,
         times: u.iter().map(|u| u * motion.t_f).collect(),
         k: eval.samples.iter().map(|s| s.k).collect(),
+        k_parts: eval
+            .samples
+            .iter()
+            .map(|s| KParts {
+                torque: s.tau_ext_squared,
+                balance: s.balance * s.balance,
+                planted: s.planted,
+            })
+            .collect(),
         zmp: eval
             .samples
             .iter()
@@ -190,6 +237,30 @@ pub fn convex_hull(mut points: Vec<DVec2>) -> Vec<DVec2> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn k_parts_add_up_to_k_and_name_the_sketched_kicks_trouble() {
+        let project = Project::kick().unwrap();
+        let model = sinew_core::default_model::default_model();
+        let report = evaluate(&project, &model).unwrap();
+        assert_eq!(report.k_parts.len(), report.k.len());
+        for (k, parts) in report.k.iter().zip(&report.k_parts) {
+            let sum: f64 = parts.values().iter().sum();
+            assert!(
+                (sum - k).abs() <= 1e-9 * (1.0 + k),
+                "parts {parts:?} add to {sum}, K = {k}"
+            );
+            assert!(parts.values().iter().all(|v| *v >= 0.0));
+        }
+        // The sketch's end posture (hip flexed 85°, knee straight) asks more torque than the
+        // muscles give and is off balance on the left foot, which stays where it was planted:
+        // its largest K (≈ 10⁴) is mostly torque, with a balance part and no slip.
+        let worst = report.worst_sample().unwrap();
+        let parts = report.k_parts[worst];
+        assert!(report.k[worst] > 1000.0, "{}", report.k[worst]);
+        assert_eq!(parts.largest(), KParts::NAMES[0], "{parts:?}");
+        assert!(parts.balance > 100.0 && parts.planted < 1e-9, "{parts:?}");
+    }
 
     #[test]
     fn hull_of_a_square_with_inner_and_collinear_points() {

@@ -33,6 +33,18 @@ pub fn markdown(source: &str, project: &Project, report: &MotionReport, entries:
         "| feasible (max K ≤ ε) | {} |",
         if report.feasible() { "yes" } else { "no" }
     );
+    if let Some(i) = report.worst_sample().filter(|&i| report.k[i] > 0.0) {
+        let parts = report.k_parts[i];
+        let _ = writeln!(
+            s,
+            "| K's parts at its largest (t = {:.3} s) | torques beyond strength {:.4}, balance {:.4}, planted-foot slip {:.4} N²·m² (largest: {}) |",
+            report.times[i],
+            parts.torque,
+            parts.balance,
+            parts.planted,
+            parts.largest()
+        );
+    }
     let _ = writeln!(s, "| t_f | {:.4} s |", report.t_f);
     let _ = writeln!(s, "| samples n_s | {} |", report.n_samples());
     let _ = writeln!(s, "| ZMP | {} |", report.zmp_summary());

@@ -1,6 +1,8 @@
 //! Figure 2, `infeasibility.png`: K at each sample over time (log scale, N²·m²) with ε as a
-//! dashed line in [`LIMIT_COLOUR`]; samples above ε are drawn as larger orange dots. A K of 0
-//! (exactly feasible) is drawn on the axis floor (see [`log_range`]).
+//! dashed line in [`LIMIT_COLOUR`]; samples above ε are drawn as larger orange dots; K's three
+//! parts (torques beyond strength, balance, planted-foot slip: [`KParts`]) as thin lines, so
+//! the figure says why a sample is infeasible. A value of 0 (exactly feasible) is drawn on the
+//! axis floor (see [`log_range`]).
 
 use std::path::Path;
 
@@ -10,7 +12,10 @@ use super::canvas::{
     CAPTION_SIZE, FONT, GRID_COLOUR, LABEL_SIZE, LIMIT_COLOUR, MOTION_COLOUR, USER_COLOUR, draw_legend, log_label,
     log_range, plot_error, titled, write_png,
 };
-use super::evaluation::MotionReport;
+use super::evaluation::{KParts, MotionReport};
+
+/// Colours of K's parts, in [`KParts::NAMES`] order (green, purple, brown of the tab10 palette).
+const PART_COLOURS: [RGBColor; 3] = [RGBColor(44, 160, 44), RGBColor(148, 103, 189), RGBColor(140, 86, 75)];
 
 /// The figure's size (px).
 pub const FIGURE_SIZE: (u32, u32) = (1200, 700);
@@ -34,6 +39,9 @@ pub fn write(path: &Path, report: &MotionReport) -> Result<(), String> {
             (MOTION_COLOUR, 3, format!("K at the {} samples", report.n_samples())),
             (LIMIT_COLOUR, 3, format!("ε = {} N²·m²", report.epsilon)),
         ];
+        for (colour, name) in PART_COLOURS.iter().zip(KParts::SHORT_NAMES) {
+            entries.push((*colour, 2, name.to_string()));
+        }
         let above = report.k.iter().filter(|k| **k > report.epsilon).count();
         if above > 0 {
             entries.push((USER_COLOUR, 3, format!("K > ε ({above} samples)")));
@@ -73,6 +81,20 @@ pub fn write(path: &Path, report: &MotionReport) -> Result<(), String> {
                 LIMIT_COLOUR.stroke_width(3),
             ))
             .map_err(plot_error)?;
+        for (part, colour) in PART_COLOURS.iter().enumerate() {
+            let values: Vec<(f64, f64)> = report
+                .times
+                .iter()
+                .zip(&report.k_parts)
+                .map(|(&t, p)| (t, p.values()[part].max(lo)))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(values.clone(), colour.stroke_width(1)))
+                .map_err(plot_error)?;
+            chart
+                .draw_series(values.iter().map(|&p| Cross::new(p, 4, colour.stroke_width(1))))
+                .map_err(plot_error)?;
+        }
         chart
             .draw_series(LineSeries::new(points.clone(), MOTION_COLOUR.stroke_width(2)))
             .map_err(plot_error)?;
