@@ -103,6 +103,11 @@ impl<'p> MotionEvaluator<'p> {
         Ok(())
     }
 
+    /// Whether `self.eval` holds the complete evaluation (with snapshots) of the motion x.
+    pub fn holds(&self, x: &[f64]) -> bool {
+        self.holds && self.held == x
+    }
+
     /// Whether max K of the motion x is ≤ `threshold` (N²·m²), stopping at the first sample
     /// above it (see [`FeasibilityProblem::evaluate_samples_below`]).
     pub fn evaluate_below(&mut self, x: &[f64], threshold: f64) -> Result<bool, String> {

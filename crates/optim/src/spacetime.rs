@@ -71,8 +71,11 @@ impl ConstrainedProblem for SpacetimeProblem<'_> {
         k: &mut Vec<f64>,
         g: &mut Vec<Vec<f64>>,
     ) -> Result<f64, String> {
-        // The sequential pass, then the faces it met, then (posing them first) the gradients.
-        self.evaluator.evaluate(x, false)?;
+        // The sequential pass (unless a trial just made it), then the faces it met, then
+        // (posing them first) the gradients.
+        if !(gradients && self.evaluator.holds(x)) {
+            self.evaluator.evaluate(x, false)?;
+        }
         self.cuts.note(&self.evaluator.eval.bases, self.k_scale.sqrt());
         if gradients {
             self.cuts.activate();
