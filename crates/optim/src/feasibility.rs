@@ -89,6 +89,12 @@ impl<'p> MotionEvaluator<'p> {
     /// K at every sample of the motion x into `self.eval` (skipped when it already holds x's
     /// evaluation and gradients are asked), then with `gradients` every ∇Kᵢ.
     pub fn evaluate(&mut self, x: &[f64], gradients: bool) -> Result<(), String> {
+        self.evaluate_with_cuts(x, gradients, &[])
+    }
+
+    /// [`Self::evaluate`], with the gradients of the face cuts of `normals` (per sample, see
+    /// [`FeasibilityProblem::gradients_with_cuts`]).
+    pub fn evaluate_with_cuts(&mut self, x: &[f64], gradients: bool, normals: &[Vec<Vec<f64>>]) -> Result<(), String> {
         if !(gradients && self.holds && self.held == x) {
             self.holds = false;
             self.motion.set_from_vector(x);
@@ -98,7 +104,7 @@ impl<'p> MotionEvaluator<'p> {
         }
         if gradients {
             self.problem
-                .gradients_from_snapshots(self.motion.t_f, &mut self.scratch, &mut self.eval)?;
+                .gradients_with_cuts(self.motion.t_f, &mut self.scratch, normals, &mut self.eval)?;
         }
         Ok(())
     }
@@ -201,10 +207,8 @@ pub struct Evaluation {
     pub planted_residuals: Vec<Vec<f64>>,
     /// ∇ of each of them (per sample, per residual), when asked for.
     pub planted_gradients: Vec<Vec<Vec<f64>>>,
-    /// Input: per sample, the normals of the face cuts whose gradients are wanted (see
-    /// [`crate::face_cuts`]; none when empty).
-    pub cut_normals: Vec<Vec<Vec<f64>>>,
-    /// ∇ of each face cut (per sample, per normal of `cut_normals`), when asked for.
+    /// ∇ of each face cut (per sample, per normal given to
+    /// [`FeasibilityProblem::gradients_with_cuts`]; none otherwise).
     pub cut_gradients: Vec<Vec<Vec<f64>>>,
 }
 
@@ -353,6 +357,23 @@ impl FeasibilityProblem {
         evaluate_sample(&self.body, ws, &q, &qd, &qdd, self.schedule.stance_at(u), dt, planted)
     }
 
+    /// Evaluates the samples before sample `i` in order into `ws` (forward repetition), so that
+    /// its force limits hold the previous fibre lengths sample i sees: [`Self::sample_k`] then
+    /// evaluates sample i as the sequential pass does.
+    pub fn replay_samples_before(
+        &self,
+        motion: &SplineMotion,
+        i: usize,
+        ws: &mut SampleWorkspace,
+    ) -> Result<(), String> {
+        ws.limits.reset();
+        for k in 0..i.min(self.n_samples) {
+            self.sample_k(motion, k, ws)?;
+            accept_sample(&self.body, ws).map_err(|e| format!("sample {k}: {e}"))?;
+        }
+        Ok(())
+    }
+
     /// Evaluates every sample of `motion`, without gradients, in fresh workspaces: for one-off
     /// evaluations (reports, checks, tests); solvers keep their workspaces and call
     /// [`Self::evaluate`].
@@ -472,10 +493,30 @@ impl FeasibilityProblem {
         scratch: &mut SampleWorkspace,
         out: &mut Evaluation,
     ) -> Result<(), String> {
+        self.gradients_with_cuts(t_f, scratch, &[], out)
+    }
+
+    /// [`Self::gradients_from_snapshots`], and into `out.cut_gradients` the gradient of each
+    /// face cut `nᵀτ − h_C(n)` (see [`crate::face_cuts`]) whose normal n `normals` lists for
+    /// its sample (one list per sample, or none at all).
+    pub fn gradients_with_cuts(
+        &self,
+        t_f: f64,
+        scratch: &mut SampleWorkspace,
+        normals: &[Vec<Vec<f64>>],
+        out: &mut Evaluation,
+    ) -> Result<(), String> {
         if out.bases.len() != self.n_samples || out.samples.len() != self.n_samples {
             return Err("gradients asked for before an evaluation with snapshots".into());
         }
-        self.gradients_in_parallel(t_f, scratch, out)
+        if !(normals.is_empty() || normals.len() == self.n_samples) {
+            return Err(format!(
+                "face cuts for {} samples, not {}",
+                normals.len(),
+                self.n_samples
+            ));
+        }
+        self.gradients_in_parallel(t_f, scratch, normals, out)
     }
 
     /// The change of this sample's K for the cheap-part change held in `scratch` (relative to
@@ -487,18 +528,19 @@ impl FeasibilityProblem {
         &self,
         t_f: f64,
         scratch: &mut SampleWorkspace,
+        normals: &[Vec<Vec<f64>>],
         out: &mut Evaluation,
     ) -> Result<(), String> {
+        let normals_of = |i: usize| normals.get(i).map_or(&[][..], Vec::as_slice);
         let n = self.n_samples;
         let nv = self.n_variables();
         let n_residual = out.bases.first().map_or(0, |b| b.terms.planted_residual.len());
         out.gradients.resize(n, Vec::new());
         out.zmp_gradients.resize(n, Vec::new());
         out.planted_gradients.resize(n, Vec::new());
-        out.cut_normals.resize(n, Vec::new());
         out.cut_gradients.resize(n, Vec::new());
         for i in 0..n {
-            out.cut_gradients[i].resize(out.cut_normals[i].len(), Vec::new());
+            out.cut_gradients[i].resize(normals_of(i).len(), Vec::new());
             for row in out.cut_gradients[i].iter_mut() {
                 row.clear();
                 row.resize(nv, 0.0);
@@ -528,14 +570,13 @@ impl FeasibilityProblem {
                 .zip(out.zmp_gradients.par_chunks_mut(chunk))
                 .zip(out.planted_gradients.par_chunks_mut(chunk))
                 .zip(out.bases.par_chunks(chunk))
-                .zip(out.cut_normals.par_chunks(chunk))
                 .zip(out.cut_gradients.par_chunks_mut(chunk))
                 .zip(scratches.into_par_iter())
                 .enumerate()
-                .try_for_each(|(c, ((((((g, gz), gp), bases), normals), gc), scratch))| {
+                .try_for_each(|(c, (((((g, gz), gp), bases), gc), scratch))| {
                     for (k, base) in bases.iter().enumerate() {
                         let cuts = Cuts {
-                            normals: &normals[k],
+                            normals: normals_of(c * chunk + k),
                             gradients: &mut gc[k],
                         };
                         self.sample_gradient(base, scratch, t_f, &mut g[k], &mut gz[k], &mut gp[k], cuts)
@@ -584,9 +625,14 @@ impl FeasibilityProblem {
     ) -> Result<(), String> {
         let body = &self.body;
         let pattern = &body.pattern.muscles_of_dof;
-        let mut a = Vec::new();
-        let c0: Vec<f64> = cuts.normals.iter().map(|n| base.cut(pattern, n, &mut a)).collect();
-        let mut dc_dt_f = vec![0.0; c0.len()];
+        let nv = self.n_variables();
+        // Rᵀn scratch, the cuts at the base sample and their q̇ derivatives (taken from the
+        // workspace, put back at the end). The cut gradient rows come zeroed.
+        let [mut a, mut c0, mut cqd] = std::mem::take(&mut scratch.cut_buffers);
+        c0.clear();
+        for n in cuts.normals {
+            c0.push(base.cut(pattern, n, &mut a));
+        }
         let (q, qd, qdd) = (&base.q[..], &base.qd[..], &base.qdd[..]);
         let (u, stance, dt) = (base.u, base.stance, base.dt);
         let planted = &self.planted[base.phase];
@@ -615,40 +661,36 @@ impl FeasibilityProblem {
             prepare_dynamics_rates(body, scratch, q, &qdp, qdd, stance);
             let gqd = self.delta_k(base, scratch, false) / STEP;
             let zqd = (scratch.terms.zmp_distance - z0) / STEP;
-            // Only τ moves in these directions: the arms and limits stay the base sample's.
-            let cut_at = |scratch: &SampleWorkspace, n: &[f64], a: &mut Vec<f64>| {
-                cut_value(
-                    pattern,
-                    n,
-                    &scratch.terms.tau_rows,
-                    &base.terms.arms,
-                    &base.min,
-                    &base.max,
-                    a,
-                )
-            };
-            let cqd: Vec<f64> = (cuts.normals.iter().zip(&c0))
-                .map(|(n, c)| (cut_at(scratch, n, &mut a) - c) / STEP)
-                .collect();
+            // The cuts in the q̇ direction (kept for the q̈ one below): only τ moves, the arms
+            // and limits stay the base sample's.
+            cqd.clear();
+            for (n, at_base) in cuts.normals.iter().zip(&c0) {
+                let t = &scratch.terms.tau_rows;
+                cqd.push((cut_value(pattern, n, t, &base.terms.arms, &base.min, &base.max, &mut a) - at_base) / STEP);
+            }
             qdp[c] = qd[c];
             qddp[c] = qdd[c] + STEP;
             prepare_dynamics_rates(body, scratch, q, qd, &qddp, stance);
             let gqdd = self.delta_k(base, scratch, false) / STEP;
             let zqdd = (scratch.terms.zmp_distance - z0) / STEP;
-            let cqdd: Vec<f64> = (cuts.normals.iter().zip(&c0))
-                .map(|(n, c)| (cut_at(scratch, n, &mut a) - c) / STEP)
-                .collect();
+            for ((n, row), (at_base, cqd)) in cuts
+                .normals
+                .iter()
+                .zip(cuts.gradients.iter_mut())
+                .zip(c0.iter().zip(&cqd))
+            {
+                let t = &scratch.terms.tau_rows;
+                let cqdd = (cut_value(pattern, n, t, &base.terms.arms, &base.min, &base.max, &mut a) - at_base) / STEP;
+                for k in 0..4 {
+                    row[d * m + at.first + k] = cqd * at.d1[k] / t_f + cqdd * at.d2[k] / (t_f * t_f);
+                }
+                row[nv - 1] += cqd * (-qd[c] / t_f) + cqdd * (-2.0 * qdd[c] / t_f);
+            }
             qddp[c] = qdd[c];
             for a in 0..4 {
                 let j = d * m + at.first + a;
                 g[j] = gqd * at.d1[a] / t_f + gqdd * at.d2[a] / (t_f * t_f);
                 gz[j] = zqd * at.d1[a] / t_f + zqdd * at.d2[a] / (t_f * t_f);
-                for (r, row) in cuts.gradients.iter_mut().enumerate() {
-                    row[j] = cqd[r] * at.d1[a] / t_f + cqdd[r] * at.d2[a] / (t_f * t_f);
-                }
-            }
-            for r in 0..c0.len() {
-                dc_dt_f[r] += cqd[r] * (-qd[c] / t_f) + cqdd[r] * (-2.0 * qdd[c] / t_f);
             }
             dk_dt_f += gqd * (-qd[c] / t_f) + gqdd * (-2.0 * qdd[c] / t_f);
             dz_dt_f += zqd * (-qd[c] / t_f) + zqdd * (-2.0 * qdd[c] / t_f);
@@ -667,17 +709,19 @@ impl FeasibilityProblem {
                 prepare_muscles_crossing(body, scratch, &qp, dt, c)?;
             }
             let gq = self.delta_k(base, scratch, crossed) / STEP;
-            // The arms and limits in the workspace are the base's but for the crossing muscles.
-            let cq: Vec<f64> = (cuts.normals.iter().zip(&c0))
-                .map(|(n, c0)| {
-                    let (arms, min, max) = if crossed {
-                        (&scratch.terms.arms, &scratch.limits.min, &scratch.limits.max)
-                    } else {
-                        (&base.terms.arms, &base.min, &base.max)
-                    };
-                    (cut_value(pattern, n, &scratch.terms.tau_rows, arms, min, max, &mut a) - c0) / STEP
-                })
-                .collect();
+            // The cuts: the arms and limits in the workspace are the base's but for the crossing
+            // muscles'.
+            let (arms, min, max) = if crossed {
+                (&scratch.terms.arms, &scratch.limits.min, &scratch.limits.max)
+            } else {
+                (&base.terms.arms, &base.min, &base.max)
+            };
+            for ((n, row), at_base) in cuts.normals.iter().zip(cuts.gradients.iter_mut()).zip(&c0) {
+                let dc = (cut_value(pattern, n, &scratch.terms.tau_rows, arms, min, max, &mut a) - at_base) / STEP;
+                for (k, v) in at.value.iter().enumerate() {
+                    row[d * m + at.first + k] += dc * v;
+                }
+            }
             if crossed {
                 for &mu in crossing {
                     scratch.limits.min[mu] = base.min[mu];
@@ -692,9 +736,6 @@ impl FeasibilityProblem {
                 let j = d * m + at.first + a;
                 g[j] += gq * at.value[a];
                 gz[j] += zq * at.value[a];
-                for (r, row) in cuts.gradients.iter_mut().enumerate() {
-                    row[j] += cq[r] * at.value[a];
-                }
                 // Foot positions depend on q only.
                 for (r, row) in gp.iter_mut().enumerate() {
                     row[j] = (scratch.terms.planted_residual[r] - base.terms.planted_residual[r]) / STEP * at.value[a];
@@ -708,27 +749,16 @@ impl FeasibilityProblem {
             prepare_muscles(body, scratch, q, Some(dt * (1.0 + STEP)))?;
             let gdt = self.delta_k(base, scratch, true) / (dt * STEP);
             dk_dt_f += gdt * dt / t_f;
-            for (r, n) in cuts.normals.iter().enumerate() {
-                let t = &scratch.terms;
-                let cdt = (cut_value(
-                    pattern,
-                    n,
-                    &t.tau_rows,
-                    &t.arms,
-                    &scratch.limits.min,
-                    &scratch.limits.max,
-                    &mut a,
-                ) - c0[r])
-                    / (dt * STEP);
-                dc_dt_f[r] += cdt * dt / t_f;
+            let (t, limits) = (&scratch.terms, &scratch.limits);
+            for ((n, row), at_base) in cuts.normals.iter().zip(cuts.gradients.iter_mut()).zip(&c0) {
+                let dc = cut_value(pattern, n, &t.tau_rows, &t.arms, &limits.min, &limits.max, &mut a) - at_base;
+                row[nv - 1] += dc / (dt * STEP) * dt / t_f;
             }
         }
-        g[self.n_variables() - 1] = dk_dt_f;
-        gz[self.n_variables() - 1] = dz_dt_f;
-        for (row, v) in cuts.gradients.iter_mut().zip(dc_dt_f) {
-            row[self.n_variables() - 1] = v;
-        }
+        g[nv - 1] = dk_dt_f;
+        gz[nv - 1] = dz_dt_f;
         scratch.perturbed = [qp, qdp, qddp];
+        scratch.cut_buffers = [a, c0, cqd];
         Ok(())
     }
 }

@@ -211,6 +211,9 @@ pub struct SampleWorkspace {
     pub(crate) helpers: Vec<SampleWorkspace>,
     /// Perturbed copies of q, q̇, q̈ for the gradients (reused, never reallocated).
     pub(crate) perturbed: [Vec<f64>; 3],
+    /// The face-cut gradients' scratch (reused): Rᵀn per muscle; per cut, its value at the base
+    /// sample and its q̇ derivative.
+    pub(crate) cut_buffers: [Vec<f64>; 3],
 }
 
 impl SampleWorkspace {
@@ -242,6 +245,7 @@ impl SampleWorkspace {
             pose: PoseParts::default(),
             helpers: Vec::new(),
             perturbed: std::array::from_fn(|_| vec![0.0; setup.model.coordinates.len()]),
+            cut_buffers: [vec![0.0; setup.model.muscles.len()], Vec::new(), Vec::new()],
         }
     }
 }

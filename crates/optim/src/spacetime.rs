@@ -79,8 +79,7 @@ impl ConstrainedProblem for SpacetimeProblem<'_> {
         self.cuts.note(&self.evaluator.eval.bases, self.k_scale.sqrt());
         if gradients {
             self.cuts.activate();
-            self.evaluator.eval.cut_normals.clone_from(&self.cuts.normals);
-            self.evaluator.evaluate(x, true)?;
+            self.evaluator.evaluate_with_cuts(x, true, &self.cuts.normals)?;
         }
         k.clear();
         k.extend(

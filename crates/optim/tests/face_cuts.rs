@@ -7,7 +7,7 @@ use sinew_muscle::edits::MuscleEdits;
 use sinew_optim::face_cuts::{FaceCuts, cut_value};
 use sinew_optim::feasibility::{Evaluation, FeasibilityProblem};
 use sinew_optim::kick::{kick_dofs, kick_motion, kick_schedule};
-use sinew_optim::sample::{BodySetup, SampleWorkspace, accept_sample};
+use sinew_optim::sample::{BodySetup, SampleWorkspace};
 
 fn problem() -> (FeasibilityProblem, sinew_optim::motion::SplineMotion) {
     let model = default_model();
@@ -80,9 +80,8 @@ fn cut_gradients_match_finite_differences() {
     for (i, list) in normals.iter_mut().enumerate() {
         list.push(unit(rows, 100 + i as u64));
     }
-    eval.cut_normals = normals.clone();
     problem
-        .gradients_from_snapshots(motion.t_f, &mut scratch, &mut eval)
+        .gradients_with_cuts(motion.t_f, &mut scratch, &normals, &mut eval)
         .unwrap();
     let pattern = &problem.body.pattern.muscles_of_dof;
     let x0 = motion.to_vector();
@@ -92,11 +91,7 @@ fn cut_gradients_match_finite_differences() {
     let mut checked = 0;
     let mut worst: f64 = 0.0;
     for i in [1usize, 4, 6, 8] {
-        probe.limits.reset();
-        for k in 0..i {
-            problem.sample_k(&motion, k, &mut probe).unwrap();
-            accept_sample(&problem.body, &mut probe).unwrap();
-        }
+        problem.replay_samples_before(&motion, i, &mut probe).unwrap();
         let previous = probe.limits.clone();
         for (r, normal) in normals[i].iter().enumerate() {
             let g = &eval.cut_gradients[i][r];

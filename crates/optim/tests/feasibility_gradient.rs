@@ -6,7 +6,7 @@ use sinew_core::default_model::default_model;
 use sinew_muscle::edits::MuscleEdits;
 use sinew_optim::feasibility::{Evaluation, FeasibilityProblem};
 use sinew_optim::kick::{kick_dofs, kick_motion, kick_schedule};
-use sinew_optim::sample::{BodySetup, SampleWorkspace, accept_sample};
+use sinew_optim::sample::{BodySetup, SampleWorkspace};
 
 #[test]
 fn sample_gradients_match_finite_differences() {
@@ -27,12 +27,8 @@ fn sample_gradients_match_finite_differences() {
     let mut checked = 0;
     let mut worst: f64 = 0.0;
     for i in [0usize, 3, 6, 8] {
-        // Replay samples before i so the probe holds the same previous fibre lengths.
-        probe.limits.reset();
-        for k in 0..i {
-            problem.sample_k(&motion, k, &mut probe).unwrap();
-            accept_sample(&problem.body, &mut probe).unwrap();
-        }
+        // The probe holds the previous fibre lengths sample i sees.
+        problem.replay_samples_before(&motion, i, &mut probe).unwrap();
         let previous = probe.limits.clone();
         let g = &eval.gradients[i];
         let scale = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));

@@ -32,7 +32,8 @@ pub struct KParts {
     pub torque: f64,
     /// s²: the ZMP outside the support polygon (eq 16).
     pub balance: f64,
-    /// The planted-foot term: (body weight × sole slip)².
+    /// The planted-foot term: the body weight squared times the supporting sole vertices'
+    /// summed squared slips.
     pub planted: f64,
 }
 

@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 
 use sinew_optim::project::Project;
 
-use super::evaluation::MotionReport;
+use super::evaluation::{KParts, MotionReport};
 
 /// A file of the report and its caption.
 #[derive(Clone, Debug, PartialEq)]
@@ -35,13 +35,16 @@ pub fn markdown(source: &str, project: &Project, report: &MotionReport, entries:
     );
     if let Some(i) = report.worst_sample().filter(|&i| report.k[i] > 0.0) {
         let parts = report.k_parts[i];
+        let listed: Vec<String> = KParts::NAMES
+            .iter()
+            .zip(parts.values())
+            .map(|(name, v)| format!("{name} {v:.4}"))
+            .collect();
         let _ = writeln!(
             s,
-            "| K's parts at its largest (t = {:.3} s) | torques beyond strength {:.4}, balance {:.4}, planted-foot slip {:.4} N²·m² (largest: {}) |",
+            "| K's parts at its largest (t = {:.3} s) | {} N²·m² (largest: {}) |",
             report.times[i],
-            parts.torque,
-            parts.balance,
-            parts.planted,
+            listed.join(", "),
             parts.largest()
         );
     }
