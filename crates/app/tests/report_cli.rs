@@ -262,7 +262,8 @@ fn chosen_groups_set_the_force_figure() {
             .and_then(|v| v.parse().ok())
             .unwrap_or_else(|| panic!("{name} in {parts}"))
     };
-    let sum = part("torques beyond strength (τ_ext²)") + part("balance (s²)") + part("planted-foot slip");
+    let sum =
+        part("torques beyond strength (τ_ext²)") + part("balance (s²)") + part("planted-foot slip beyond tolerance");
     let max_k: f64 = rows["max K"].trim_end_matches(" N²·m²").parse().expect("max K");
     assert!((sum - max_k).abs() < 1e-3 * (1.0 + max_k), "{parts} vs max K {max_k}");
     assert!(parts.contains("(largest: torques beyond strength"), "{parts}");

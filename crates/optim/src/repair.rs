@@ -228,6 +228,8 @@ pub fn repair<F: FnMut(&RepairProgress) + 'static>(
     best_motion.set_from_vector(&best);
     let termination = match state.get_termination_reason() {
         Some(TerminationReason::TargetCostReached) => "max K ≤ ε".to_string(),
+        // The step QP found no decrease: a first-order minimax point.
+        Some(TerminationReason::SolverConverged) => "at a local minimum of max K (no step decreases it)".to_string(),
         Some(r) => r.text().to_string(),
         None => "stopped".to_string(),
     };

@@ -7,8 +7,18 @@
 //! the ground wrench; without support the wrench is counted in s), muscle-driven (crossed by
 //! a muscle: the QP), torque-driven (a coordinate `strength`: τ_ext is the excess over it) and
 //! unactuated (all of their torque is τ_ext). A supporting foot must stay where the user
-//! planted it: its sole vertices' distance from their planted places, weighted by body weight,
-//! is added to K (this is Sinew's choice for the planted-foot constraint; see DESIGN §3).
+//! planted it: each coordinate of each sole vertex may drift up to a tolerance
+//! ([`PLANTED_TOLERANCE`], 2 mm) from its planted place, and what drifts beyond it, weighted by
+//! body weight, is added to K (Sinew's choice for the planted-foot constraint, DESIGN §3):
+//! K = |τ_ext|² + s² + W² Σ max(0, |δ| − tol)².
+//!
+//! Why a tolerance: without one (W² |δ|² added to K whole) the slip spent K's budget — at
+//! ε = 1 N²·m² and W ≈ 740 N a sole drifting 1 mm already costs half of it — so torque and
+//! balance had to fit in what the feet left over, and a B-spline per coordinate cannot hold a
+//! sole exactly still while the pelvis moves: the half gait cycle stalled at max K ≈ 16, all of it
+//! slip (≈ 3 mm at the worst coordinate, no torque beyond the muscles), and the optimized kick
+//! reached 1.01 m. With 2 mm per coordinate the gait repairs to max K 0.79 and the kick reaches
+//! 1.36 m. 2 mm is about a hundredth of a sole's length: foot skate too small to see.
 
 use glam::DVec3;
 use sinew_core::Model;
@@ -24,6 +34,10 @@ use crate::force_sharing::{CrossingPattern, Feasibility};
 
 /// Weight of the effort term that makes the QP's forces unique.
 pub const EFFORT_WEIGHT: f64 = 1e-6;
+
+/// Default planted-foot tolerance (m): how far each coordinate of a planted sole vertex may
+/// drift before the drift counts in K (see the module's documentation).
+pub const PLANTED_TOLERANCE: f64 = 2e-3;
 
 /// Everything about the body that the samples share (immutable).
 #[derive(Clone)]
@@ -55,6 +69,9 @@ pub struct BodySetup {
     pub soles: (usize, usize),
     /// Body weight m·g (N).
     pub weight: f64,
+    /// How far (m) each coordinate of a planted sole vertex may drift from its planted place
+    /// before the drift counts in K ([`PLANTED_TOLERANCE`] unless changed).
+    pub planted_tolerance: f64,
 }
 
 impl BodySetup {
@@ -120,6 +137,7 @@ impl BodySetup {
             pattern,
             soles,
             weight,
+            planted_tolerance: PLANTED_TOLERANCE,
         })
     }
 }
@@ -300,7 +318,12 @@ pub fn prepare_dynamics(
         for (k, v) in sole.polygon.iter().enumerate() {
             if on && let Some(r) = reference.get(k) {
                 let delta = ws.dynamics.point(sole.body, *v) - *r;
-                planted_error += delta.length_squared();
+                let tol = setup.planted_tolerance;
+                planted_error += delta
+                    .to_array()
+                    .iter()
+                    .map(|c| (c.abs() - tol).max(0.0).powi(2))
+                    .sum::<f64>();
                 ws.terms.planted_residual[slot..slot + 3].copy_from_slice(&delta.to_array());
             }
             slot += 3;
@@ -483,4 +506,66 @@ pub fn accept_sample(setup: &BodySetup, ws: &mut SampleWorkspace) -> Result<(), 
     ws.limits
         .accept_forces(&setup.hill, &ws.geometry.lengths, &ws.forces, &setup.edits)
         .map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sinew_core::default_model::default_model;
+
+    /// K's planted part: zero while every coordinate of every planted vertex is within the
+    /// tolerance, W² Σ (|δ| − tol)² beyond it, and the residuals are the raw drifts either way.
+    #[test]
+    fn the_planted_part_counts_only_the_drift_beyond_the_tolerance() {
+        let model = default_model();
+        let edits = MuscleEdits::for_model(&model);
+        let mut setup = BodySetup::new(model, edits).unwrap();
+        let mut ws = SampleWorkspace::new(&setup);
+        let q = setup.model.default_coordinates();
+        let zeros = vec![0.0; q.len()];
+        let none = PlantedFeet {
+            left: Vec::new(),
+            right: Vec::new(),
+        };
+        prepare_dynamics(&setup, &mut ws, &q, &zeros, &zeros, Stance::Both, &none);
+        let here = |s: usize, ws: &SampleWorkspace| -> Vec<DVec3> {
+            let sole = &setup.model.soles[s];
+            sole.polygon.iter().map(|v| ws.dynamics.point(sole.body, *v)).collect()
+        };
+        let (left, right) = (here(setup.soles.0, &ws), here(setup.soles.1, &ws));
+        let n_vertices = (left.len() + right.len()) as f64;
+        assert!(n_vertices >= 6.0, "soles with vertices");
+        let tol = setup.planted_tolerance;
+        assert_eq!(tol, PLANTED_TOLERANCE);
+        // Planted 0.75 tol away in x and −0.5 tol in z: within the tolerance.
+        let shift = |by: DVec3| PlantedFeet {
+            left: left.iter().map(|p| *p + by).collect(),
+            right: right.iter().map(|p| *p + by).collect(),
+        };
+        let inside = DVec3::new(0.75 * tol, 0.0, -0.5 * tol);
+        prepare_dynamics(&setup, &mut ws, &q, &zeros, &zeros, Stance::Both, &shift(inside));
+        assert_eq!(ws.terms.planted, 0.0);
+        for r in ws.terms.planted_residual.chunks(3) {
+            assert!((r[0] + 0.75 * tol).abs() < 1e-12 && r[1].abs() < 1e-12 && (r[2] - 0.5 * tol).abs() < 1e-12);
+        }
+        // 3 tol in x, 1.5 tol in y: (2 tol)² + (0.5 tol)² beyond it per vertex.
+        let beyond = DVec3::new(3.0 * tol, 1.5 * tol, 0.0);
+        prepare_dynamics(&setup, &mut ws, &q, &zeros, &zeros, Stance::Both, &shift(beyond));
+        let w2 = setup.weight * setup.weight;
+        let expected = w2 * n_vertices * (4.0 + 0.25) * tol * tol;
+        assert!(
+            (ws.terms.planted - expected).abs() < 1e-9 * expected,
+            "{} vs {expected}",
+            ws.terms.planted
+        );
+        // Only the stance feet count: on the left foot alone, only its vertices.
+        prepare_dynamics(&setup, &mut ws, &q, &zeros, &zeros, Stance::Left, &shift(beyond));
+        let expected_left = w2 * left.len() as f64 * 4.25 * tol * tol;
+        assert!((ws.terms.planted - expected_left).abs() < 1e-9 * expected_left);
+        // Tolerance zero: the whole drift.
+        setup.planted_tolerance = 0.0;
+        prepare_dynamics(&setup, &mut ws, &q, &zeros, &zeros, Stance::Both, &shift(inside));
+        let whole = w2 * n_vertices * inside.length_squared();
+        assert!((ws.terms.planted - whole).abs() < 1e-9 * whole);
+    }
 }

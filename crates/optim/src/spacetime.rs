@@ -107,9 +107,9 @@ impl ConstrainedProblem for SpacetimeProblem<'_> {
                 bound - 1.0
             });
         }
-        // Planted feet: each residual component within the distance at which the planted term
-        // alone reaches ε (both signs).
-        let tol = self.epsilon.sqrt() / self.problem.body.weight;
+        // Planted feet: each residual component within the planted-foot tolerance (both signs),
+        // where K's planted part is zero.
+        let tol = self.problem.body.planted_tolerance;
         for res in &self.evaluator.eval.planted_residuals {
             for r in res {
                 k.push(bound + (r - tol) / ZMP_DISTANCE_SCALE);

@@ -1,19 +1,22 @@
 //! The paper's gait with the gluteus medius removed (§9.3, Figs. 12–14): the shipped half
-//! cycle (right foot the stance leg) repaired intact and with `glut_med_r` (the three
-//! gluteus medius parts of the right, stance, leg) at zero strength.
+//! cycle (right foot the stance leg) repaired intact, then retargeted to the body with
+//! `glut_med_r` (the three gluteus medius parts of the right, stance, leg) at zero strength —
+//! the intact result repaired again for the weakened body.
 //!
-//! What is true with this sketch and the repair as they are: neither reaches ε (the intact
-//! half cycle ends its 200 iterations at max K ≈ 15.9 N²·m² with its 21 samples, mostly the
-//! stance foot's planted-foot term, with the ZMP on the sole's edge at several samples — see
-//! assets/motions/README.md); without the stance leg's gluteus medius the best max K is larger
-//! (26.1 against 15.9), the ZMP leaves the sole further (5.9 mm against 3.8 mm at the worst
-//! sample) and the effort (eq 35) is larger (6.67 against 5.56). The test asserts the first: the weakened gait is reported infeasible,
-//! with a larger best max K than the intact one.
+//! What is true with this sketch and the repair as they are: the intact half cycle repairs to
+//! max K ≤ ε (0.79 N²·m² in 95 iterations with its 21 samples); without the stance leg's
+//! gluteus medius the repair stops at its 200 iterations with max K ≈ 10.9 (torques beyond the
+//! remaining muscles at some samples, the stance sole slipping as the body makes up for them at
+//! others), the ZMP further outside
+//! the sole (3.6 mm against 1.0 mm at the worst sample) and a larger effort (eq 35: 6.10 against
+//! 4.73). The test asserts that the intact gait is feasible and the weakened one is reported
+//! infeasible, with a larger best max K.
 
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use sinew_core::default_model::default_model;
+use sinew_optim::motion::SplineMotion;
 use sinew_optim::objective::Objective;
 use sinew_optim::project::{MuscleEditSpec, Project};
 use sinew_optim::repair::{RepairResult, repair};
@@ -29,10 +32,12 @@ struct Outcome {
     effort: f64,
 }
 
-fn repaired(project: &Project) -> Outcome {
-    let (problem, motion) = project.to_problem(default_model()).unwrap();
+/// `project` repaired from `start` (its own sketch when `None`).
+fn repaired(project: &Project, start: Option<&SplineMotion>) -> Outcome {
+    let (problem, sketch) = project.to_problem(default_model()).unwrap();
+    let motion = start.unwrap_or(&sketch);
     let settings = project.repair_settings();
-    let result = repair(&problem, &motion, &settings, Arc::new(AtomicBool::new(false)), |_| {}).unwrap();
+    let result = repair(&problem, motion, &settings, Arc::new(AtomicBool::new(false)), |_| {}).unwrap();
     let eval = problem.evaluate_once(&result.motion).unwrap();
     let mut ws = SampleWorkspace::new(&problem.body);
     let zmp_margin = eval
@@ -58,8 +63,9 @@ fn without_the_stance_gluteus_medius_the_gait_is_less_stable() {
         target: "glut_med_r".into(),
         scale: 0.0,
     });
-    let intact = repaired(&intact_project);
-    let weak = repaired(&weak_project);
+    let intact = repaired(&intact_project, None);
+    // Physiological retargetting: the intact gait, repaired for the weakened body.
+    let weak = repaired(&weak_project, Some(&intact.result.motion));
     for (name, o) in [("intact", &intact), ("without glut_med_r", &weak)] {
         eprintln!(
             "gait {name}: max K {:.1} → {:.4} in {} iterations ({:.2} s, {}); ZMP margin {:.1} mm, effort {:.4}",
@@ -81,6 +87,7 @@ fn without_the_stance_gluteus_medius_the_gait_is_less_stable() {
         intact.result.final_max_k < 1e-2 * intact.result.initial_max_k,
         "the repair must get far"
     );
+    assert!(intact.result.feasible, "intact: max K {}", intact.result.final_max_k);
     assert!(
         !weak.result.feasible,
         "without glut_med_r: max K {}",

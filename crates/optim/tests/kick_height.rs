@@ -6,13 +6,14 @@
 //! kick starts at rest (the project's `at_rest`, kept by both solvers).
 //!
 //! Not asserted, so printed: the paper's posture at the highest point (less hip flexion and more
-//! knee flexion than the sketch's) and the ankle coming down before the end. After 200
-//! iterations (short of convergence) the peak is 1.014 m at t_f 0.911 s with hip flexion 85.0° →
-//! 84.8° (less, as in the paper) but knee 0.0° → +3.8° (straighter, not more flexed), and the
-//! last sample (1.013 m) 1 mm below the peak: not the paper's posture. (Before the spacetime SQP
-//! posed face cuts and grew its trust region after corrected steps, it stopped at 0.960 m with
-//! the knee at −0.2°: which side of the sketch the posture ends on depends on where the
-//! unconverged optimizer stops.)
+//! knee flexion than the sketch's) and the ankle coming down before the end. The optimizer stops
+//! after 125 iterations (line search failed at the smallest trust region, short of convergence)
+//! with the peak at 1.363 m, t_f 0.975 s, hip flexion 85.0° → 88.0° (more, not less as in the
+//! paper), knee 0.0° → +5.0° (straighter, not more flexed) and the peak at the last sample: not the
+//! paper's posture. (With the planted foot's slip counted in K whole, before the planted-foot
+//! tolerance, it stopped at 1.014 m after 200 iterations with the hip at 84.8° and the knee at
+//! +3.8°; before the face cuts, at 0.960 m with the knee at −0.2°: where the posture ends
+//! depends on where the unconverged optimizer stops.)
 
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;

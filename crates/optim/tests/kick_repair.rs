@@ -71,8 +71,8 @@ fn the_kick_repairs_to_epsilon() {
 /// ±0.001 of it, so the body can neither lower the leg nor swing or bob so that the samples
 /// catch it falling — by muscles at 2 % of their strength. Holding the leg out takes tens of
 /// N·m at the hip, far beyond the weakened flexors, so K stays in the hundreds at least; the
-/// repair must stop by itself (stalled or out of line searches, well before its iteration
-/// limit), say it is infeasible and keep its best motion.
+/// repair must stop by itself (at a local minimum of max K, stalled or out of line searches,
+/// well before its iteration limit), say it is infeasible and keep its best motion.
 #[test]
 fn a_held_posture_beyond_the_muscles_stops_as_infeasible() {
     let mut model = default_model();
@@ -109,7 +109,9 @@ fn a_held_posture_beyond_the_muscles_stops_as_infeasible() {
         result.termination
     );
     assert!(
-        result.termination.contains("stalled") || result.termination.contains("line search"),
+        ["stalled", "line search", "local minimum"]
+            .iter()
+            .any(|r| result.termination.contains(r)),
         "{}",
         result.termination
     );

@@ -1,20 +1,22 @@
-//! The paper's stand-up with the right vasti removed (§9.2, Fig. 10b): the shipped stand-up,
-//! repaired intact and with `vasti_r` (vastus medialis, intermedius and lateralis of the right
-//! leg) at zero strength. Both repair to max K ≤ ε, and stay within 10 ε at 4× denser samples;
-//! without the right knee's main extensors the pelvis and, on average, the centre of mass sit
-//! further towards the left foot (−z) than in the intact stand-up (the figures are printed).
+//! The paper's stand-up with the right vasti removed (§9.2, Fig. 10b): the shipped stand-up
+//! repaired intact, then retargeted to the body with `vasti_r` (vastus medialis, intermedius
+//! and lateralis of the right leg) at zero strength — the intact result repaired again for the
+//! weakened body. Both reach max K ≤ ε, and stay within 10 ε at 4× denser samples; without the
+//! right knee's main extensors the pelvis, the centre of mass on average and at its leftmost
+//! sit further towards the left foot (−z) than in the intact stand-up (the figures are printed).
 //!
-//! What is not asserted, because the repair does not determine it: how far the intact stand-up
-//! drifts sideways. The repair finds a feasible motion near the symmetric sketch, not a unique
-//! one, and its lateral drift moved with the sampling (mean COM z −30 mm with 19 samples, −27 mm
-//! with 22, +4 mm with 20) — with 19 the intact body already leans on its left leg (right
-//! vasti 6 N in the crouch). Optimizing closeness to the sketch after the repair would make it
-//! determinate, but took 4.5 s per SQP iteration here (25 iterations moved J by 3%).
+//! Why retargetting, not a second repair from the sketch: the repair finds *a* feasible motion
+//! near its start, not a unique one, and from the symmetric sketch its lateral drift moves with
+//! the sampling and the planted-foot tolerance (the weakened stand-up's mean pelvis z was
+//! −6.5 mm, +3.2 mm, −0.9 mm with tolerances of 1.4, 2 and 3 mm, the intact one's +4.5, −1.5,
+//! 0.0 mm). Retargetted from the intact motion the change is the weakening's own: towards the
+//! left foot at each of those tolerances (−1.7, −3.1, −0.9 mm).
 
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use sinew_core::default_model::default_model;
+use sinew_optim::motion::SplineMotion;
 use sinew_optim::project::{MuscleEditSpec, Project};
 use sinew_optim::repair::{RepairResult, repair};
 use sinew_optim::sample::SampleWorkspace;
@@ -35,11 +37,13 @@ struct Outcome {
     dense_max_k: f64,
 }
 
-fn repaired(project: &Project) -> Outcome {
+/// `project` repaired from `start` (its own sketch when `None`).
+fn repaired(project: &Project, start: Option<&SplineMotion>) -> Outcome {
     let model = default_model();
-    let (problem, motion) = project.to_problem(model.clone()).unwrap();
+    let (problem, sketch) = project.to_problem(model.clone()).unwrap();
+    let motion = start.unwrap_or(&sketch);
     let settings = project.repair_settings();
-    let result = repair(&problem, &motion, &settings, Arc::new(AtomicBool::new(false)), |_| {}).unwrap();
+    let result = repair(&problem, motion, &settings, Arc::new(AtomicBool::new(false)), |_| {}).unwrap();
     let eval = problem.evaluate_once(&result.motion).unwrap();
     let n = eval.samples.len() as f64;
     let mean_com_z = eval.samples.iter().map(|s| s.com.z).sum::<f64>() / n;
@@ -90,8 +94,9 @@ fn without_the_right_vasti_the_stand_up_leans_on_the_left_foot() {
         target: "vasti_r".into(),
         scale: 0.0,
     });
-    let intact = repaired(&intact_project);
-    let weak = repaired(&weak_project);
+    let intact = repaired(&intact_project, None);
+    // Physiological retargetting: the intact stand-up, repaired for the weakened body.
+    let weak = repaired(&weak_project, Some(&intact.result.motion));
     for (name, o) in [("intact", &intact), ("without vasti_r", &weak)] {
         eprintln!(
             "stand-up {name}: max K {:.1} → {:.4} in {} iterations ({:.2} s, {}); COM z mean {:+.1} mm, \
@@ -140,7 +145,12 @@ fn without_the_right_vasti_the_stand_up_leans_on_the_left_foot() {
     );
     let mean_shift = weak.mean_com_z - intact.mean_com_z;
     assert!(
-        mean_shift < -0.003,
+        mean_shift < -0.001,
         "mean COM shift {mean_shift} m is not towards the left foot"
+    );
+    let leftmost_shift = weak.min_com_z - intact.min_com_z;
+    assert!(
+        leftmost_shift < -0.003,
+        "the leftmost COM moved {leftmost_shift} m, not towards the left foot"
     );
 }

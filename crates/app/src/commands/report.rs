@@ -126,7 +126,7 @@ pub fn run(args: ReportArgs) -> Result<(), String> {
         entries.push(Entry {
             file: "infeasibility.png".into(),
             caption: format!(
-                "K at each of the {} samples over time (log scale) with ε = {} N²·m² dashed, and its three parts (torques beyond strength, balance, planted-foot slip) as thin lines: max K = {:.6}.",
+                "K at each of the {} samples over time (log scale) with ε = {} N²·m² dashed, and its three parts (torques beyond strength, balance, planted-foot slip beyond tolerance) as thin lines: max K = {:.6}.",
                 report.n_samples(),
                 report.epsilon,
                 report.max_k()

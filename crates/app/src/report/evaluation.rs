@@ -33,13 +33,17 @@ pub struct KParts {
     /// s²: the ZMP outside the support polygon (eq 16).
     pub balance: f64,
     /// The planted-foot term: the body weight squared times the supporting sole vertices'
-    /// summed squared slips.
+    /// summed squared slips beyond the planted-foot tolerance (per coordinate).
     pub planted: f64,
 }
 
 impl KParts {
     /// The part names, in field order.
-    pub const NAMES: [&'static str; 3] = ["torques beyond strength (τ_ext²)", "balance (s²)", "planted-foot slip"];
+    pub const NAMES: [&'static str; 3] = [
+        "torques beyond strength (τ_ext²)",
+        "balance (s²)",
+        "planted-foot slip beyond tolerance",
+    ];
     /// Short names, for legends.
     pub const SHORT_NAMES: [&'static str; 3] = ["|τ_ext|²", "s² (balance)", "foot slip"];
 
