@@ -5,13 +5,14 @@
 //!
 //! The kick starts at rest ([`KICK_AT_REST`]): the body stands still in Fig. 7a when it begins.
 //! Without that condition the velocities at t = 0 are free, and the height optimization (eq 39)
-//! uses them: its kick begins with the right knee already extending at about 120°/s and the hip
-//! flexing at 90°/s (and, asked to end at rest instead, with the hip flexing at 175°/s) —
-//! momentum no muscle paid for, since K judges each sample's torques and the body never had to
-//! reach that speed. It takes the ankle to 1.244 m against the 1.014 m reached from rest, in 200
-//! iterations each (`cargo run --release -p sinew-optim
-//! --example kick_rest_conditions -- [start] [end]` compares the conditions). The end is left
-//! free, as the paper leaves it.
+//! can use them: momentum no muscle paid for, since K judges each sample's torques and the body
+//! never had to reach that speed. With the planted foot's slip counted in K whole, its kick
+//! began with the right knee already extending at about 120°/s and the hip flexing at 90°/s and
+//! took the ankle to 1.244 m against 1.014 m from rest; with the planted-foot tolerance it begins
+//! with the hip flexing at 43°/s and stops (line search failed, 147 iterations) at 1.054 m against
+//! 1.363 m from rest. Neither optimization converges, so which is higher says where each stalled
+//! (`cargo run --release -p sinew-optim --example kick_rest_conditions -- [start] [end]`
+//! compares the conditions). The end is left free, as the paper leaves it.
 
 use sinew_core::Model;
 
