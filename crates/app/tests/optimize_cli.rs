@@ -269,6 +269,7 @@ fn bad_objectives_are_one_line_errors() {
         (["--samples", "1"], "--samples"),
         (["--epsilon", "nan"], "--epsilon"),
         (["--max-iterations", "0"], "--max-iterations"),
+        (["--planted-tolerance", "0.5"], "--planted-tolerance"),
     ] {
         let mut args = vec!["optimize", KICK, "--out", s(&out), "--objective", "effort"];
         args.extend_from_slice(&extra);

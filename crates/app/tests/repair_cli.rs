@@ -280,7 +280,29 @@ fn bad_input_is_a_one_line_error() {
     let (code, _, err) = sinew(&["repair", KICK, "--out", s(&out), "--epsilon", "nan"]);
     assert_eq!(code, Some(1));
     assert!(err.contains("--epsilon"), "{err}");
+    for bad in ["--planted-tolerance=-0.001", "--planted-tolerance=1"] {
+        let (code, _, err) = sinew(&["repair", KICK, "--out", s(&out), bad]);
+        assert_eq!(code, Some(1), "{bad}: {err}");
+        assert!(err.contains("--planted-tolerance") && err.lines().count() == 1, "{err}");
+    }
     assert!(!out.exists());
+    // A good one is used and recorded in the written project's solver settings.
+    let (code, _, err) = sinew(&[
+        "repair",
+        KICK,
+        "--out",
+        s(&out),
+        "--samples",
+        "2",
+        "--max-iterations",
+        "1",
+        "--planted-tolerance",
+        "0.003",
+    ]);
+    assert!(matches!(code, Some(0 | 2)), "{err}");
+    let written = read_json(&out);
+    assert_eq!(written["solver"]["planted_tolerance"], 0.003);
+    std::fs::remove_file(&out).unwrap();
     // An unwritable output: an error, not a panic.
     let (code, _, err) = sinew(&[
         "repair",

@@ -49,7 +49,7 @@ use crate::gait::{gait_dofs, gait_keyframes, gait_motion, gait_planted, gait_sch
 use crate::kick::{KICK_AT_REST, kick_dofs, kick_keyframes, kick_motion, kick_schedule};
 use crate::motion::{Keyframe, SplineMotion};
 use crate::repair::{DEFAULT_EPSILON, RepairResult, RepairSettings};
-use crate::sample::{BodySetup, PlantedFeet};
+use crate::sample::{BodySetup, PLANTED_TOLERANCE, PlantedFeet};
 use crate::standup::{standup_dofs, standup_keyframes, standup_motion, standup_schedule};
 
 /// The `format` tag every project file carries.
@@ -195,7 +195,18 @@ pub struct SolverSettings {
     pub max_iterations: u64,
     /// Bounds on t_f (s).
     pub t_f_range: [f64; 2],
+    /// How far (m) each coordinate of a planted sole vertex may drift from its planted place
+    /// before K counts the drift ([`PLANTED_TOLERANCE`]; written only when it differs).
+    #[serde(skip_serializing_if = "is_default_planted_tolerance")]
+    pub planted_tolerance: f64,
 }
+
+fn is_default_planted_tolerance(t: &f64) -> bool {
+    *t == PLANTED_TOLERANCE
+}
+
+/// The largest `solver.planted_tolerance` accepted (m).
+pub const MAX_PLANTED_TOLERANCE: f64 = 0.05;
 
 impl Default for SolverSettings {
     fn default() -> Self {
@@ -204,6 +215,7 @@ impl Default for SolverSettings {
             epsilon: DEFAULT_EPSILON,
             max_iterations: DEFAULT_MAX_ITERATIONS,
             t_f_range: DEFAULT_T_F_RANGE,
+            planted_tolerance: PLANTED_TOLERANCE,
         }
     }
 }
@@ -848,6 +860,15 @@ impl Project {
         if s.max_iterations == 0 {
             return Err(invalid("solver.max_iterations", "must be at least 1"));
         }
+        if !(0.0..=MAX_PLANTED_TOLERANCE).contains(&s.planted_tolerance) {
+            return Err(invalid(
+                "solver.planted_tolerance",
+                format!(
+                    "{} m is not a length between 0 and {MAX_PLANTED_TOLERANCE} m",
+                    s.planted_tolerance
+                ),
+            ));
+        }
         let [lo, hi] = s.t_f_range;
         if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= hi) {
             return Err(invalid(
@@ -1108,7 +1129,8 @@ impl Project {
         let edits = self.muscle_edits(&model).map_err(flat)?;
         let mut motion = self.motion()?;
         self.at_rest.apply(&mut motion);
-        let body = BodySetup::new(model, edits)?;
+        let mut body = BodySetup::new(model, edits)?;
+        body.planted_tolerance = self.solver.planted_tolerance;
         let [lo, hi] = self.solver.t_f_range;
         let mut problem =
             FeasibilityProblem::new(body, dofs, &motion, self.contact.clone(), self.sample_count(), (lo, hi))?;

@@ -13,7 +13,7 @@ use sinew_optim::kick::{kick_dofs, kick_keyframes, kick_motion, kick_schedule};
 use sinew_optim::project::{
     GAIT_SAMPLES, KICK_SAMPLES, MuscleEditSpec, Project, ProjectError, RunReport, STANDUP_SAMPLES,
 };
-use sinew_optim::sample::SampleWorkspace;
+use sinew_optim::sample::{PLANTED_TOLERANCE, SampleWorkspace};
 use sinew_optim::standup::{standup_dofs, standup_keyframes, standup_motion, standup_schedule};
 
 const KICK_ASSET: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/motions/kick.sinew.json");
@@ -376,6 +376,48 @@ fn the_problem_uses_the_edits_and_stored_planted_feet() {
     assert_eq!(evaluate(&p2, &motion).max_k(), base);
 }
 
+/// `solver.planted_tolerance` reaches the problem, is written only when it differs from the
+/// default, and changes K where a planted sole drifts: the gait sketch's stance sole drifts by
+/// millimetres, so with no tolerance its planted part of K is larger at every sample where it
+/// is not zero, and with the default it is smaller than the whole drift would make it.
+#[test]
+fn the_planted_tolerance_is_a_solver_setting() {
+    let project = Project::gait().unwrap();
+    assert_eq!(project.solver.planted_tolerance, PLANTED_TOLERANCE);
+    let text = serde_json::to_string(&project).unwrap();
+    assert!(!text.contains("planted_tolerance"), "the default is not written");
+    let mut strict = project.clone();
+    strict.solver.planted_tolerance = 0.0;
+    let text = serde_json::to_string(&strict).unwrap();
+    assert!(
+        text.contains("\"planted_tolerance\":0.0"),
+        "a setting that differs is written"
+    );
+    let back: Project = serde_json::from_str(&text).unwrap();
+    assert_eq!(back.solver.planted_tolerance, 0.0);
+    let model = default_model();
+    let (problem, motion) = project.to_problem(model.clone()).unwrap();
+    let (strict_problem, _) = strict.to_problem(model).unwrap();
+    assert_eq!(problem.body.planted_tolerance, PLANTED_TOLERANCE);
+    assert_eq!(strict_problem.body.planted_tolerance, 0.0);
+    let (loose, whole) = (evaluate(&problem, &motion), evaluate(&strict_problem, &motion));
+    let w2 = problem.body.weight.powi(2);
+    let mut drifting = 0;
+    for ((l, w), r) in loose.samples.iter().zip(&whole.samples).zip(&whole.planted_residuals) {
+        let drift: f64 = r.iter().map(|v| v * v).sum();
+        assert!(
+            (w.planted - w2 * drift).abs() <= 1e-9 * w.planted.max(1.0),
+            "no tolerance: the whole drift"
+        );
+        assert!(l.planted <= w.planted);
+        if drift > 0.0 && r.iter().any(|v| v.abs() > PLANTED_TOLERANCE) {
+            drifting += 1;
+            assert!(l.planted < w.planted && l.k < w.k);
+        }
+    }
+    assert!(drifting > 0, "the sketch's sole drifts beyond the tolerance somewhere");
+}
+
 #[test]
 fn model_paths_resolve_relative_to_the_project() {
     let dir = TempDir::new("model");
@@ -520,6 +562,14 @@ fn inconsistent_projects_are_errors_with_lines() {
             .to_string()
             .contains("solver.epsilon")
     );
+    for bad in ["-0.001", "0.5"] {
+        let err = kick_error(
+            "\"epsilon\": 1.0",
+            &format!("\"epsilon\": 1.0, \"planted_tolerance\": {bad}"),
+        )
+        .to_string();
+        assert!(err.contains("solver.planted_tolerance"), "{err}");
+    }
     assert!(
         kick_error("\"stance\": \"left\"", "\"stance\": \"hands\"")
             .to_string()

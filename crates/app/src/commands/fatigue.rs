@@ -115,6 +115,10 @@ pub struct FatigueArgs {
     /// ε in N²·m² (overrides solver.epsilon).
     #[arg(long)]
     pub epsilon: Option<f64>,
+    /// How far (m) each coordinate of a planted sole vertex may drift from its planted place
+    /// before K counts the drift (overrides solver.planted_tolerance; default 0.002).
+    #[arg(long, value_name = "METRES")]
+    pub planted_tolerance: Option<f64>,
     /// SQP iteration limit of each repetition's optimization (default: solver.max_iterations;
     /// the repairs use solver.max_iterations).
     #[arg(long)]
@@ -213,6 +217,7 @@ pub fn run(args: FatigueArgs) -> Result<ExitCode, String> {
         epsilon: args.epsilon,
         max_iterations: None,
         at_rest: args.at_rest,
+        planted_tolerance: args.planted_tolerance,
     };
     let (project, model) = load_project(&args.project, &args.edits, overrides)?;
     let max_iterations = args.max_iterations.unwrap_or(project.solver.max_iterations);

@@ -75,6 +75,10 @@ pub struct OptimizeArgs {
     /// ε in N²·m²: every Kᵢ must stay ≤ ε (overrides solver.epsilon).
     #[arg(long)]
     pub epsilon: Option<f64>,
+    /// How far (m) each coordinate of a planted sole vertex may drift from its planted place
+    /// before K counts the drift (overrides solver.planted_tolerance; default 0.002).
+    #[arg(long, value_name = "METRES")]
+    pub planted_tolerance: Option<f64>,
     /// SQP iteration limit of the optimization (default: solver.max_iterations; the repair
     /// before it, when needed, always uses solver.max_iterations).
     #[arg(long)]
@@ -215,6 +219,7 @@ pub fn run(args: OptimizeArgs) -> Result<ExitCode, String> {
         epsilon: args.epsilon,
         max_iterations: None,
         at_rest: args.at_rest,
+        planted_tolerance: args.planted_tolerance,
     };
     let (project, model) = load_project(&args.project, &args.edits, overrides)?;
     let max_iterations = args.max_iterations.unwrap_or(project.solver.max_iterations);

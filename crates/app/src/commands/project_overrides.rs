@@ -20,6 +20,8 @@ pub struct SolverOverrides {
     pub max_iterations: Option<u64>,
     /// `--at-rest`: the project's at_rest.
     pub at_rest: Option<AtRestArg>,
+    /// `--planted-tolerance`: solver.planted_tolerance.
+    pub planted_tolerance: Option<f64>,
 }
 
 /// Loads `path` with its model, adds `edits` and applies `overrides`; a bad override is
@@ -42,6 +44,9 @@ pub fn load_project(
     if let Some(n) = overrides.max_iterations {
         project.solver.max_iterations = n;
     }
+    if let Some(t) = overrides.planted_tolerance {
+        project.solver.planted_tolerance = t;
+    }
     if let Some(rest) = overrides.at_rest {
         project.at_rest = rest.conditions();
     }
@@ -51,6 +56,7 @@ pub fn load_project(
             "solver.epsilon" => "--epsilon",
             "solver.max_iterations" => "--max-iterations",
             "at_rest" => "--at-rest",
+            "solver.planted_tolerance" => "--planted-tolerance",
             _ => field.as_str(),
         };
         return Err(format!("{option}: {message}"));

@@ -40,6 +40,10 @@ pub struct RepairArgs {
     /// ε in N²·m², the largest max K accepted as feasible (overrides solver.epsilon).
     #[arg(long)]
     pub epsilon: Option<f64>,
+    /// How far (m) each coordinate of a planted sole vertex may drift from its planted place
+    /// before K counts the drift (overrides solver.planted_tolerance; default 0.002).
+    #[arg(long, value_name = "METRES")]
+    pub planted_tolerance: Option<f64>,
     /// SQP iteration limit (overrides solver.max_iterations).
     #[arg(long)]
     pub max_iterations: Option<u64>,
@@ -59,6 +63,7 @@ pub fn run(args: RepairArgs) -> Result<ExitCode, String> {
         epsilon: args.epsilon,
         max_iterations: args.max_iterations,
         at_rest: args.at_rest,
+        planted_tolerance: args.planted_tolerance,
     };
     let (project, model) = load_project(&args.project, &args.edits, overrides)?;
     let (problem, motion) = project.to_problem(model)?;
