@@ -13,11 +13,11 @@
 //! K = |τ_ext|² + s² + W² Σ max(0, |δ| − tol)².
 //!
 //! Why a tolerance: without one (W² |δ|² added to K whole) the slip spent K's budget — at
-//! ε = 1 N²·m² and W ≈ 740 N a sole drifting 1 mm already costs half of it — so torque and
-//! balance had to fit in what the feet left over, and a B-spline per coordinate cannot hold a
-//! sole exactly still while the pelvis moves: the half gait cycle stalled at max K ≈ 16, all of it
-//! slip (≈ 3 mm at the worst coordinate, no torque beyond the muscles), and the optimized kick
-//! reached 1.01 m. With 2 mm per coordinate the gait repairs to max K 0.79 and the kick reaches
+//! ε = 1 N²·m² and W ≈ 740 N one sole vertex drifting 1 mm already costs half of it — so
+//! torque and balance had to fit in what the feet left over, and a B-spline per coordinate
+//! cannot hold a sole exactly still while the pelvis moves: the half gait cycle stalled at
+//! max K ≈ 16, all of it slip (≈ 3 mm at the worst coordinate, no torque beyond the muscles),
+//! and the optimized kick reached 1.01 m. With 2 mm per coordinate the gait repairs to max K 0.79 and the kick reaches
 //! 1.36 m. 2 mm is about a hundredth of a sole's length: foot skate too small to see.
 
 use glam::DVec3;
