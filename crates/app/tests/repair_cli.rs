@@ -191,7 +191,8 @@ fn an_impossible_request_exits_2_and_keeps_the_best_motion() {
 #[test]
 fn at_rest_on_the_command_line_is_kept_by_the_repair_and_stored() {
     // The kick starts at rest; `--at-rest both` makes it end at rest too. A few iterations are
-    // enough: every step keeps the tied control points equal.
+    // enough: every step keeps the tied control points equal. A planted-foot tolerance given
+    // alongside is stored with the solver settings.
     let dir = scratch("repair_at_rest");
     let out = dir.join("rested.sinew.json");
     let (code, _, err) = sinew(&[
@@ -205,9 +206,12 @@ fn at_rest_on_the_command_line_is_kept_by_the_repair_and_stored() {
         "5",
         "--at-rest",
         "both",
+        "--planted-tolerance",
+        "0.003",
     ]);
     assert!(code == Some(0) || code == Some(2), "{err}");
     let project = Project::load(&out).unwrap();
+    assert_eq!(project.solver.planted_tolerance, 0.003);
     assert!(
         project.at_rest.start && project.at_rest.end,
         "stored: {:?}",
@@ -286,23 +290,6 @@ fn bad_input_is_a_one_line_error() {
         assert!(err.contains("--planted-tolerance") && err.lines().count() == 1, "{err}");
     }
     assert!(!out.exists());
-    // A good one is used and recorded in the written project's solver settings.
-    let (code, _, err) = sinew(&[
-        "repair",
-        KICK,
-        "--out",
-        s(&out),
-        "--samples",
-        "2",
-        "--max-iterations",
-        "1",
-        "--planted-tolerance",
-        "0.003",
-    ]);
-    assert!(matches!(code, Some(0 | 2)), "{err}");
-    let written = read_json(&out);
-    assert_eq!(written["solver"]["planted_tolerance"], 0.003);
-    std::fs::remove_file(&out).unwrap();
     // An unwritable output: an error, not a panic.
     let (code, _, err) = sinew(&[
         "repair",

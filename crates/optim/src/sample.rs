@@ -17,8 +17,9 @@
 //! torque and balance had to fit in what the feet left over, and a B-spline per coordinate
 //! cannot hold a sole exactly still while the pelvis moves: the half gait cycle stalled at
 //! max K ≈ 16, all of it slip (≈ 3 mm at the worst coordinate, no torque beyond the muscles),
-//! and the optimized kick reached 1.01 m. With 2 mm per coordinate the gait repairs to max K 0.79 and the kick reaches
-//! 1.36 m. 2 mm is about a hundredth of a sole's length: foot skate too small to see.
+//! and the optimized kick reached 1.01 m. With 2 mm per coordinate the gait repairs to max K
+//! 0.79 and the kick reaches 1.36 m. 2 mm is about a hundredth of a sole's length: foot skate
+//! too small to see.
 
 use glam::DVec3;
 use sinew_core::Model;
@@ -317,14 +318,10 @@ pub fn prepare_dynamics(
     ] {
         for (k, v) in sole.polygon.iter().enumerate() {
             if on && let Some(r) = reference.get(k) {
-                let delta = ws.dynamics.point(sole.body, *v) - *r;
-                let tol = setup.planted_tolerance;
-                planted_error += delta
-                    .to_array()
-                    .iter()
-                    .map(|c| (c.abs() - tol).max(0.0).powi(2))
-                    .sum::<f64>();
-                ws.terms.planted_residual[slot..slot + 3].copy_from_slice(&delta.to_array());
+                let delta = (ws.dynamics.point(sole.body, *v) - *r).to_array();
+                let beyond = |c: f64| (c.abs() - setup.planted_tolerance).max(0.0);
+                planted_error += delta.iter().map(|&c| beyond(c).powi(2)).sum::<f64>();
+                ws.terms.planted_residual[slot..slot + 3].copy_from_slice(&delta);
             }
             slot += 3;
         }
