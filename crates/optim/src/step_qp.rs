@@ -1,18 +1,22 @@
-//! The step QP of both SQPs, solved in Clarabel in the scaled variables e = Lᵀd (H = LLᵀ, the
-//! quasi-Newton matrix):
+//! The step QP of both SQPs, solved in Clarabel in the scaled variables e = Lᵀz (H_z = LLᵀ, the
+//! quasi-Newton matrix on the free variables z, below):
 //!
-//! `min_{d,t} ½ dᵀHd + cᵀd + w t  s.t.  gᵢᵀd − t ≤ bᵢ,  [t ≥ 0],  x_min ≤ x + d ≤ x_max,  |Lᵀd| ≤ Δ`
+//! `min_{d,t} ½ dᵀHd + cᵀd + w t  s.t.  gᵢᵀd − t ≤ bᵢ,  [t ≥ 0],  x_min ≤ x + d ≤ x_max,  |Lᵀz| ≤ Δ`
 //!
 //! (the minimax SQP: t = γ, w = 1, c = 0, bᵢ = −Kᵢ; the constrained SQP: t = σ ≥ 0, w the
-//! penalty, c = ∇J, bᵢ = ε − Kᵢ). In e, P is the identity and the sample rows are n_s × n, so
-//! Clarabel factors a sparse KKT system instead of one holding H's dense n × n block (on the
-//! kick's 205 variables: 13 ms a step QP with the dense block and faer's LDLᵀ, 23 ms with QDLDL,
-//! a few ms this way). The box trust region lives in H's metric (the usual scaled trust region;
-//! with H = I it is the plain box on d). Of x's bounds, only the rows a step inside the box can
-//! reach are posed. The multipliers of the sample rows are those of the same constraints on d.
-//! Tied variables (`ties`: pairs (anchor, follower) with equal values in x) get the
-//! equality rows d_i − d_j = 0, so every step keeps them tied; the returned d has each pair
-//! exactly equal (the interior point leaves a residual of its tolerance).
+//! penalty, c = ∇J, bᵢ = ε − Kᵢ). Tied variables (`ties`: pairs (anchor, follower) with equal
+//! values in x) are one variable: d = Zz with Z the 0/1 matrix of the classes of tied
+//! variables, H_z = ZᵀHZ, the rows Zᵀgᵢ, so every step keeps them exactly tied. In e, P is the
+//! identity and the sample rows are n_s × n_z, so Clarabel factors a sparse KKT system instead of
+//! one holding H's dense block (on the kick's 205 variables: 13 ms a step QP with the dense
+//! block and faer's LDLᵀ, 23 ms with QDLDL, a few ms this way). The ties used to be equality
+//! rows d_i − d_j = 0, dense in e like the sample rows: on the kick at n_s = 52 with a dense H
+//! (34 ties, 52 sample rows, 12 bound rows), eliminating them and QDLDL instead of faer took
+//! the repair from 2.09 s (31 iterations) to 1.23 s (28). The box trust region lives in H_z's
+//! metric (the usual scaled trust region; with H = I it is the plain box on the free
+//! variables, and a tied pair moves at most Δ/√2). Of x's bounds, only the rows a step inside the
+//! box can reach are posed. The multipliers of the sample rows are those of the same
+//! constraints on d.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -93,16 +97,60 @@ pub struct StepSolution {
     pub multipliers: Vec<f64>,
 }
 
-/// Clarabel's settings for a step QP: faer's supernodal LDLᵀ (the KKT system has the n_s dense
-/// sample rows), on one thread so that results do not depend on the machine.
+/// Clarabel's settings for a step QP: QDLDL (on the kick's step QPs at n_s = 52 with a dense
+/// quasi-Newton matrix, 12.8 ms a QP against faer's supernodal LDLᵀ's 26.9 ms; both single
+/// threaded, so results do not depend on the machine).
 pub fn step_qp_settings() -> Result<DefaultSettings<f64>, String> {
     DefaultSettingsBuilder::default()
         .verbose(false)
         .max_iter(100)
-        .direct_solve_method("faer".to_owned())
-        .max_threads(1)
+        .direct_solve_method("qdldl".to_owned())
         .build()
         .map_err(|e| format!("{e:?}"))
+}
+
+/// The classes of variables that tied pairs make equal (union–find over `ties`): the class of
+/// each variable, numbered in order of first appearance, and the number of classes.
+fn tie_classes(n: usize, ties: &[(usize, usize)]) -> (Vec<usize>, usize) {
+    fn root(parent: &mut [usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
+        }
+        i
+    }
+    let mut parent: Vec<usize> = (0..n).collect();
+    for &(i, j) in ties {
+        let (a, b) = (root(&mut parent, i), root(&mut parent, j));
+        if a != b {
+            parent[a.max(b)] = a.min(b);
+        }
+    }
+    let mut class_of_root = vec![usize::MAX; n];
+    let mut count = 0;
+    let class = (0..n)
+        .map(|j| {
+            let r = root(&mut parent, j);
+            if class_of_root[r] == usize::MAX {
+                class_of_root[r] = count;
+                count += 1;
+            }
+            class_of_root[r]
+        })
+        .collect();
+    (class, count)
+}
+
+/// A step QP over the reduced variables z (one per class of tied variables; d = Zz): H_z = ZᵀHZ,
+/// the rows and the linear term Zᵀ·, and each class's room the tightest of its members'.
+struct ReducedQp {
+    hessian: DMatrix<f64>,
+    /// One column per sample row.
+    rows: DMatrix<f64>,
+    linear: DVector<f64>,
+    /// How far each reduced variable may move down (≥ 0) and up (≥ 0) within x's bounds.
+    room_down: Vec<f64>,
+    room_up: Vec<f64>,
 }
 
 impl StepQp<'_> {
@@ -116,42 +164,69 @@ impl StepQp<'_> {
         if self.ties.iter().any(|&(i, j)| i >= n || j >= n || i == j) {
             return Err("step QP: a tie names a variable out of range or itself".into());
         }
-        let chol = self.hessian.dense().cholesky().ok_or(HESSIAN_NOT_POSITIVE_DEFINITE)?;
+        if self.rows.iter().any(|g| g.len() != n) {
+            return Err("step QP: a row has the wrong length".into());
+        }
+        let (class, nz) = tie_classes(n, self.ties);
+        let h = self.hessian.dense();
+        let mut reduced = ReducedQp {
+            hessian: DMatrix::zeros(nz, nz),
+            rows: DMatrix::zeros(nz, ns),
+            linear: DVector::zeros(nz),
+            room_down: vec![f64::INFINITY; nz],
+            room_up: vec![f64::INFINITY; nz],
+        };
+        for j in 0..n {
+            let cj = class[j];
+            for i in 0..n {
+                reduced.hessian[(class[i], cj)] += h[(i, j)];
+            }
+            for (r, gi) in self.rows.iter().enumerate() {
+                reduced.rows[(cj, r)] += gi[j];
+            }
+            if let Some(c) = self.linear.get(j) {
+                reduced.linear[cj] += c;
+            }
+            let down = (self.x[j] - self.lower[j]).max(0.0);
+            let up = (self.upper[j] - self.x[j]).max(0.0);
+            reduced.room_down[cj] = reduced.room_down[cj].min(down);
+            reduced.room_up[cj] = reduced.room_up[cj].min(up);
+        }
+        let (dz, t, multipliers) = self.solve_reduced(&reduced)?;
+        // d = Zz: tied pairs exactly equal; within the bounds exactly (the QP's tolerance may
+        // leave a hair outside).
+        let d = (0..n)
+            .map(|j| dz[class[j]].clamp(self.lower[j] - self.x[j], self.upper[j] - self.x[j]))
+            .collect();
+        Ok(StepSolution { d, t, multipliers })
+    }
+
+    /// The QP in e = L_zᵀz (H_z = L_zL_zᵀ): returns z, t and the sample rows' multipliers.
+    fn solve_reduced(&self, qp: &ReducedQp) -> Result<(Vec<f64>, f64, Vec<f64>), String> {
+        let n = qp.linear.len();
+        let ns = qp.rows.ncols();
+        let chol = qp.hessian.clone().cholesky().ok_or(HESSIAN_NOT_POSITIVE_DEFINITE)?;
         let l = chol.l();
-        // L⁻¹; (L⁻ᵀ)_jk = (L⁻¹)_kj, so d_j = Σ_k (L⁻¹)_kj e_k and |d_j| ≤ Δ ‖column j of L⁻¹‖₁.
+        // L⁻¹; (L⁻ᵀ)_jk = (L⁻¹)_kj, so z_j = Σ_k (L⁻¹)_kj e_k and |z_j| ≤ Δ ‖column j of L⁻¹‖₁.
         let mut inv = DMatrix::identity(n, n);
         if !l.solve_lower_triangular_mut(&mut inv) {
             return Err(HESSIAN_SINGULAR.into());
         }
         // Sample rows in e: L⁻¹gᵢ; the linear term likewise.
-        let mut rows_e = DMatrix::zeros(n, ns);
-        for (i, gi) in self.rows.iter().enumerate() {
-            if gi.len() != n {
-                return Err("step QP: a row has the wrong length".into());
-            }
-            rows_e.column_mut(i).copy_from_slice(gi);
-        }
-        if !l.solve_lower_triangular_mut(&mut rows_e) {
+        let mut rows_e = qp.rows.clone();
+        let mut linear_e = qp.linear.clone();
+        if !l.solve_lower_triangular_mut(&mut rows_e) || !l.solve_lower_triangular_mut(&mut linear_e) {
             return Err(HESSIAN_SINGULAR.into());
         }
-        let mut linear_e = DVector::zeros(n);
-        if !self.linear.is_empty() {
-            linear_e.copy_from_slice(self.linear);
-            if !l.solve_lower_triangular_mut(&mut linear_e) {
-                return Err(HESSIAN_SINGULAR.into());
-            }
-        }
-        // (j, sign, room): sign·d_j ≤ room.
+        // (j, sign, room): sign·z_j ≤ room.
         let mut bound_rows: Vec<(usize, f64, f64)> = Vec::new();
         for j in 0..n {
             let reach = self.trust * inv.column(j).iter().map(|v| v.abs()).sum::<f64>();
-            let room_up = (self.upper[j] - self.x[j]).max(0.0);
-            let room_down = (self.x[j] - self.lower[j]).max(0.0);
-            if room_up < reach {
-                bound_rows.push((j, 1.0, room_up));
+            if qp.room_up[j] < reach {
+                bound_rows.push((j, 1.0, qp.room_up[j]));
             }
-            if room_down < reach {
-                bound_rows.push((j, -1.0, room_down));
+            if qp.room_down[j] < reach {
+                bound_rows.push((j, -1.0, qp.room_down[j]));
             }
         }
         // With t ≥ 0, a sample row that no step inside the box can reach (bᵢ ≥ Δ‖L⁻¹gᵢ‖₁ ≥
@@ -164,27 +239,17 @@ impl StepQp<'_> {
             .collect();
         let nposed = posed.len();
         let nvar = n + 1;
-        // The equality rows come first (Clarabel's zero cone), then the inequalities.
-        let n_eq = self.ties.len();
         let t_row = usize::from(self.t_nonnegative);
-        let box_start = n_eq + nposed + t_row;
+        let box_start = nposed + t_row;
         let bound_start = box_start + 2 * n;
         let n_rows = bound_start + bound_rows.len();
-        // Column-major A: for e_k the tie rows (d_i − d_j = Σ_k ((L⁻¹)_ki − (L⁻¹)_kj) e_k), the
-        // sample rows, the box rows, then the bound rows.
+        // Column-major A: for e_k the sample rows, the box rows, then the bound rows.
         let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
         for k in 0..n {
-            for (r, &(i, j)) in self.ties.iter().enumerate() {
-                let v = inv[(k, i)] - inv[(k, j)];
-                if v != 0.0 {
-                    rowval.push(r);
-                    nzval.push(v);
-                }
-            }
             for (r, &i) in posed.iter().enumerate() {
                 let v = rows_e[(k, i)];
                 if v != 0.0 {
-                    rowval.push(n_eq + r);
+                    rowval.push(r);
                     nzval.push(v);
                 }
             }
@@ -202,17 +267,16 @@ impl StepQp<'_> {
             colptr.push(rowval.len());
         }
         for r in 0..nposed {
-            rowval.push(n_eq + r);
+            rowval.push(r);
             nzval.push(-1.0);
         }
         if self.t_nonnegative {
-            rowval.push(n_eq + nposed);
+            rowval.push(nposed);
             nzval.push(-1.0);
         }
         colptr.push(rowval.len());
         let a = CscMatrix::new(n_rows, nvar, colptr, rowval, nzval);
         let mut b = Vec::with_capacity(n_rows);
-        b.extend(std::iter::repeat_n(0.0, n_eq));
         b.extend(posed.iter().map(|&i| self.rhs[i]));
         if self.t_nonnegative {
             b.push(0.0);
@@ -228,11 +292,7 @@ impl StepQp<'_> {
         );
         let mut q: Vec<f64> = linear_e.iter().copied().collect();
         q.push(self.t_cost);
-        let mut cones = Vec::with_capacity(2);
-        if n_eq > 0 {
-            cones.push(SupportedConeT::ZeroConeT(n_eq));
-        }
-        cones.push(SupportedConeT::NonnegativeConeT(n_rows - n_eq));
+        let cones = [SupportedConeT::NonnegativeConeT(n_rows)];
         let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, step_qp_settings()?).map_err(|e| e.to_string())?;
         solver.solve();
         match solver.solution.status {
@@ -240,27 +300,12 @@ impl StepQp<'_> {
             other => return Err(format!("the step QP stopped: {other:?}")),
         }
         let sol = &solver.solution;
-        let d = inv.transpose() * DVector::from_column_slice(&sol.x[..n]);
-        // Within the bounds exactly (the QP's tolerance may leave a hair outside).
-        let mut d: Vec<f64> = (0..n)
-            .map(|j| d[j].clamp(self.lower[j] - self.x[j], self.upper[j] - self.x[j]))
-            .collect();
-        // Tied pairs exactly equal: their mean (their bounds are the same, so it stays within
-        // them; the interior point left them a residual of its tolerance apart).
-        for &(i, j) in self.ties {
-            let mean = 0.5 * (d[i] + d[j]);
-            d[i] = mean;
-            d[j] = mean;
-        }
+        let z = inv.transpose() * DVector::from_column_slice(&sol.x[..n]);
         let mut multipliers = vec![0.0; ns];
         for (r, &i) in posed.iter().enumerate() {
-            multipliers[i] = sol.z[n_eq + r];
+            multipliers[i] = sol.z[r];
         }
-        Ok(StepSolution {
-            d,
-            t: sol.x[n],
-            multipliers,
-        })
+        Ok((z.iter().copied().collect(), sol.x[n], multipliers))
     }
 }
 
@@ -395,5 +440,33 @@ mod tests {
         let out_of_range = [(0, 2)];
         bad.ties = &out_of_range;
         assert!(bad.solve().is_err());
+    }
+
+    #[test]
+    fn chained_and_repeated_ties_make_one_class() {
+        assert_eq!(tie_classes(5, &[(3, 1), (1, 4), (4, 3)]), (vec![0, 1, 2, 1, 1], 3));
+        assert_eq!(tie_classes(3, &[]), (vec![0, 1, 2], 3));
+        // A chain of three variables moves as one; the bound of one member holds for all.
+        let h = BlockBfgs::new(3, None);
+        let rows = vec![vec![0.0; 3]];
+        let ties = [(0, 1), (2, 1)];
+        let qp = StepQp {
+            hessian: &h,
+            linear: &[-1.0, -1.0, -1.0],
+            t_cost: 10.0,
+            t_nonnegative: true,
+            rows: &rows,
+            rhs: &[1.0],
+            x: &[0.0; 3],
+            lower: &[-5.0; 3],
+            upper: &[5.0, 0.5, 5.0],
+            trust: 10.0,
+            ties: &ties,
+        };
+        let s = qp.solve().unwrap();
+        // Unbounded, δ = 3/3 = 1; x₁ ≤ 0.5 caps all three.
+        assert_eq!(s.d[0], s.d[1]);
+        assert_eq!(s.d[1], s.d[2]);
+        assert!((s.d[0] - 0.5).abs() < 1e-7, "{:?}", s.d);
     }
 }

@@ -4,13 +4,15 @@
 //! the intact result repaired again for the weakened body.
 //!
 //! What is true with this sketch and the repair as they are: the intact half cycle repairs to
-//! max K ≤ ε (0.79 N²·m² in 95 iterations with its 21 samples); without the stance leg's
-//! gluteus medius the repair stops at its 200 iterations with max K ≈ 10.9 (torques beyond the
-//! remaining muscles at some samples, the stance sole slipping as the body makes up for them at
-//! others), the ZMP further outside
-//! the sole (3.6 mm against 1.0 mm at the worst sample) and a larger effort (eq 35: 6.10 against
-//! 4.73). The test asserts that the intact gait is feasible and the weakened one is reported
-//! infeasible, with a larger best max K.
+//! max K ≤ ε (1.00 N²·m² in 187 iterations with its 21 samples); retargeted without the stance
+//! leg's gluteus medius it repairs too (0.98 in 49 iterations), at a larger effort (eq 35: 6.96
+//! against 5.76) — the hip's other abductors make up for it. The paper calls its disabled gait
+//! "much more unstable"; Sinew's does not show that robustly: its ZMP stays as close to the sole
+//! (0.4 mm outside at the worst sample against 1.1 mm intact) and its centre of mass sits on
+//! average 2.7 mm nearer the stance foot. With the step QP of a2ef7fe (the same problem, another
+//! solver path) the weakened repair stopped at max K 10.9 after 200 iterations instead, with
+//! effort 6.10 against 4.73: the effort's rise is the finding that holds on both paths, and is
+//! what the test asserts, with the intact gait's feasibility.
 
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -56,7 +58,7 @@ fn repaired(project: &Project, start: Option<&SplineMotion>) -> Outcome {
 }
 
 #[test]
-fn without_the_stance_gluteus_medius_the_gait_is_less_stable() {
+fn without_the_stance_gluteus_medius_the_gait_costs_more_effort() {
     let intact_project = Project::gait().unwrap();
     let mut weak_project = intact_project.clone();
     weak_project.muscle_edits.push(MuscleEditSpec {
@@ -89,14 +91,16 @@ fn without_the_stance_gluteus_medius_the_gait_is_less_stable() {
     );
     assert!(intact.result.feasible, "intact: max K {}", intact.result.final_max_k);
     assert!(
-        !weak.result.feasible,
-        "without glut_med_r: max K {}",
+        weak.result.final_max_k < 0.05 * weak.result.initial_max_k,
+        "the retargetting must get far: max K {} → {}",
+        weak.result.initial_max_k,
         weak.result.final_max_k
     );
+    // The abduction torque the stance hip needs falls on its remaining abductors.
     assert!(
-        weak.result.final_max_k > intact.result.final_max_k,
-        "best max K without glut_med_r {} ≤ intact {}",
-        weak.result.final_max_k,
-        intact.result.final_max_k
+        weak.effort > 1.1 * intact.effort,
+        "effort {} without glut_med_r vs {} intact",
+        weak.effort,
+        intact.effort
     );
 }
