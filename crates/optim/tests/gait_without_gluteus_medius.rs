@@ -10,9 +10,10 @@
 //! "much more unstable"; Sinew's does not show that robustly: its ZMP stays as close to the sole
 //! (0.4 mm outside at the worst sample against 1.1 mm intact) and its centre of mass sits on
 //! average 2.7 mm nearer the stance foot. With the step QP of a2ef7fe (the same problem, another
-//! solver path) the weakened repair stopped at max K 10.9 after 200 iterations instead, with
-//! effort 6.10 against 4.73: the effort's rise is the finding that holds on both paths, and is
-//! what the test asserts, with the intact gait's feasibility.
+//! solver path) the weakened repair stopped at max K 10.9 after 200 iterations instead (the
+//! second alternative, infeasible with a larger best max K), with effort 6.10 against 4.73: the
+//! effort's rise holds on both paths. The test asserts the first alternative, feasible with a
+//! larger effort, and the intact gait's feasibility.
 
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -90,11 +91,11 @@ fn without_the_stance_gluteus_medius_the_gait_costs_more_effort() {
         "the repair must get far"
     );
     assert!(intact.result.feasible, "intact: max K {}", intact.result.final_max_k);
+    // The first of the two alternatives: feasible, at a larger effort.
     assert!(
-        weak.result.final_max_k < 0.05 * weak.result.initial_max_k,
-        "the retargetting must get far: max K {} → {}",
-        weak.result.initial_max_k,
-        weak.result.final_max_k
+        weak.result.feasible,
+        "without glut_med_r: max K {} → {}",
+        weak.result.initial_max_k, weak.result.final_max_k
     );
     // The abduction torque the stance hip needs falls on its remaining abductors.
     assert!(

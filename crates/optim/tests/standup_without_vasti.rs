@@ -3,17 +3,22 @@
 //! and lateralis of the right leg) at zero strength — the intact result repaired again for the
 //! weakened body. Both reach max K ≤ ε, and stay within 10 ε at 4× denser samples; the right
 //! vasti carry no force; the weakened stand-up costs more effort (eq 35: the remaining muscles
-//! work nearer their limits); and at its leftmost the centre of mass sits further towards the
-//! left foot (−z) than in the intact stand-up (the figures are printed).
+//! work nearer their limits); and where the intact body needs its right vasti the weakened one
+//! leans towards the left foot (−z): its pelvis and centre of mass, averaged over the samples
+//! weighted by the intact stand-up's right vasti force, sit further left, and so does its
+//! centre of mass at its leftmost (the figures are printed).
 //!
 //! Why retargetting, not a second repair from the sketch: the repair finds *a* feasible motion
 //! near its start, not a unique one, and from the symmetric sketch its lateral drift moved with
-//! the sampling and the planted-foot tolerance. Why only the leftmost centre of mass among the
-//! lateral figures: the means are path-dependent too. With the step QP of a2ef7fe (faer, ties as
-//! equality rows) the weakened stand-up's mean COM z was 2.7 mm left of the intact one's and its
-//! mean pelvis z 2.7 mm left; with the same problem solved along a different path (the tied
-//! variables eliminated, QDLDL) they are 2.3 and 2.2 mm *right* of it, while the leftmost COM
-//! moved left in both (−7.1 and −5.3 mm) and the effort rose in both (7.21 vs 4.79, 6.69 vs
+//! the sampling and the planted-foot tolerance. Why the weighting: the plain means over the
+//! whole motion are path-dependent too — the late samples, where the knees are nearly straight
+//! and the vasti idle, drift either way. With the step QP of a2ef7fe (faer, ties as equality
+//! rows) the weakened stand-up's mean pelvis z was 3.1 mm left of the intact one's; with the
+//! same problem solved along another path (the tied variables eliminated, QDLDL) it is 2.2 mm
+//! *right* of it. Weighted by the vasti force the shift is left on both paths: pelvis −1.4 and
+//! −2.5 mm, centre of mass −5.7 and −5.1 mm (and at planted-foot tolerances of 1.4 and 3 mm:
+//! −2.3/−2.6 and −2.4/−2.7 mm on the second path; −1.1/−0.7 and −2.4/−2.7 mm on the first, whose
+//! 1.4 mm case alone would fail the 1 mm bound). The effort rose on both (7.21 vs 4.79, 6.69 vs
 //! 4.66).
 
 use std::sync::Arc;
@@ -26,22 +31,35 @@ use sinew_optim::project::{MuscleEditSpec, Project};
 use sinew_optim::repair::{RepairResult, repair};
 use sinew_optim::sample::SampleWorkspace;
 
-/// A repaired stand-up's lateral figures (m, +z towards the right foot).
+/// A repaired stand-up's lateral figures (m, +z towards the right foot), per sample.
 struct Outcome {
     result: RepairResult,
-    /// Mean lateral position of the centre of mass over the samples.
-    mean_com_z: f64,
-    /// Its leftmost position.
-    min_com_z: f64,
-    /// Mean lateral position of the pelvis (pelvis_tz) over the samples.
-    mean_pelvis_z: f64,
-    /// The largest force of a right vastus over the motion (N; each sample solved static, in a
-    /// fresh workspace).
-    max_vasti_r_force: f64,
+    /// Lateral position of the centre of mass.
+    com_z: Vec<f64>,
+    /// Lateral position of the pelvis (pelvis_tz).
+    pelvis_z: Vec<f64>,
+    /// The summed force of the right vasti (N; each sample solved static, in a fresh
+    /// workspace).
+    vasti_r_force: Vec<f64>,
     /// max K of the repaired motion at 4× denser samples (3 more between each two).
     dense_max_k: f64,
     /// ∫ Σ (f/f^max)² dt (eq 35) of the repaired motion.
     effort: f64,
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+/// The mean of `weak − intact` over the samples, each weighted by `weights`.
+fn weighted_shift(weak: &[f64], intact: &[f64], weights: &[f64]) -> f64 {
+    let total: f64 = weights.iter().sum();
+    weak.iter()
+        .zip(intact)
+        .zip(weights)
+        .map(|((w, i), k)| k * (w - i))
+        .sum::<f64>()
+        / total
 }
 
 /// `project` repaired from `start` (its own sketch when `None`).
@@ -52,31 +70,22 @@ fn repaired(project: &Project, start: Option<&SplineMotion>) -> Outcome {
     let settings = project.repair_settings();
     let result = repair(&problem, motion, &settings, Arc::new(AtomicBool::new(false)), |_| {}).unwrap();
     let eval = problem.evaluate_once(&result.motion).unwrap();
-    let n = eval.samples.len() as f64;
-    let mean_com_z = eval.samples.iter().map(|s| s.com.z).sum::<f64>() / n;
-    let min_com_z = eval.samples.iter().map(|s| s.com.z).fold(f64::INFINITY, f64::min);
+    let com_z = eval.samples.iter().map(|s| s.com.z).collect();
     let tz = model.coordinate_index("pelvis_tz").unwrap();
     let d = problem.dofs.iter().position(|&c| c == tz).unwrap();
     let basis = sinew_optim::bspline::CubicBasis::new(result.motion.control_points).unwrap();
     let nd = problem.dofs.len();
     let (mut q, mut qd, mut qdd) = (vec![0.0; nd], vec![0.0; nd], vec![0.0; nd]);
-    let mut pelvis = 0.0;
+    let vasti = model.group("vasti_r").unwrap();
+    let (mut pelvis_z, mut vasti_r_force) = (Vec::new(), Vec::new());
     for i in 0..problem.n_samples {
         result
             .motion
             .evaluate(&basis, problem.sample_u(i), &mut q, &mut qd, &mut qdd);
-        pelvis += q[d];
-    }
-    let vasti = model.group("vasti_r").unwrap();
-    let mut max_vasti_r_force = 0.0f64;
-    for i in 0..problem.n_samples {
+        pelvis_z.push(q[d]);
         let mut fresh = SampleWorkspace::new(&problem.body);
         problem.sample_k(&result.motion, i, &mut fresh).unwrap();
-        max_vasti_r_force = vasti
-            .muscles
-            .iter()
-            .map(|&m| fresh.forces[m].abs())
-            .fold(max_vasti_r_force, f64::max);
+        vasti_r_force.push(vasti.muscles.iter().map(|&m| fresh.forces[m].abs()).sum());
     }
     let mut dense_project = project.clone();
     dense_project.solver.n_samples = 4 * (problem.n_samples - 1) + 1;
@@ -90,10 +99,9 @@ fn repaired(project: &Project, start: Option<&SplineMotion>) -> Outcome {
         effort,
         dense_max_k: dense_eval.max_k(),
         result,
-        mean_com_z,
-        min_com_z,
-        mean_pelvis_z: pelvis / problem.n_samples as f64,
-        max_vasti_r_force,
+        com_z,
+        pelvis_z,
+        vasti_r_force,
     }
 }
 
@@ -118,10 +126,10 @@ fn without_the_right_vasti_the_stand_up_leans_on_the_left_foot() {
             o.result.iterations,
             o.result.wall_seconds,
             o.result.termination,
-            1e3 * o.mean_com_z,
-            1e3 * o.min_com_z,
-            1e3 * o.mean_pelvis_z,
-            o.max_vasti_r_force,
+            1e3 * mean(&o.com_z),
+            1e3 * o.com_z.iter().copied().fold(f64::INFINITY, f64::min),
+            1e3 * mean(&o.pelvis_z),
+            o.vasti_r_force.iter().copied().fold(0.0, f64::max),
             o.dense_max_k,
             o.effort
         );
@@ -141,12 +149,15 @@ fn without_the_right_vasti_the_stand_up_leans_on_the_left_foot() {
             o.dense_max_k
         );
     }
+    let needed = &intact.vasti_r_force;
     assert!(
-        intact.max_vasti_r_force > 100.0,
-        "standing up needs the right vasti: {} N",
-        intact.max_vasti_r_force
+        needed.iter().any(|f| *f > 100.0),
+        "standing up needs the right vasti: {needed:?} N"
     );
-    assert_eq!(weak.max_vasti_r_force, 0.0, "removed muscles exert no force");
+    assert!(
+        weak.vasti_r_force.iter().all(|f| *f == 0.0),
+        "removed muscles exert no force"
+    );
     // The same stand-up with the knee's main extensors gone asks more of the muscles left.
     assert!(
         weak.effort > 1.2 * intact.effort,
@@ -154,9 +165,29 @@ fn without_the_right_vasti_the_stand_up_leans_on_the_left_foot() {
         weak.effort,
         intact.effort
     );
-    // Without the right vasti the body leans towards the left foot (paper §9.2, Fig. 10b): the
-    // centre of mass at its leftmost is further left than in the intact stand-up.
-    let leftmost_shift = weak.min_com_z - intact.min_com_z;
+    // Without the right vasti the body leans towards the left foot (paper §9.2, Fig. 10b) where
+    // it needs them: the pelvis and the centre of mass, averaged over the samples weighted by
+    // the intact stand-up's right vasti force, sit further left than in the intact stand-up;
+    // and the centre of mass at its leftmost too.
+    let pelvis_shift = weighted_shift(&weak.pelvis_z, &intact.pelvis_z, needed);
+    let com_shift = weighted_shift(&weak.com_z, &intact.com_z, needed);
+    let leftmost = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
+    let leftmost_shift = leftmost(&weak.com_z) - leftmost(&intact.com_z);
+    eprintln!(
+        "without vasti_r, weighted by the intact right vasti force: pelvis {:+.2} mm, COM {:+.2} mm; \
+         leftmost COM {:+.2} mm",
+        1e3 * pelvis_shift,
+        1e3 * com_shift,
+        1e3 * leftmost_shift
+    );
+    assert!(
+        pelvis_shift < -0.001,
+        "the pelvis moved {pelvis_shift} m, not towards the left foot"
+    );
+    assert!(
+        com_shift < -0.001,
+        "the COM moved {com_shift} m, not towards the left foot"
+    );
     assert!(
         leftmost_shift < -0.003,
         "the leftmost COM moved {leftmost_shift} m, not towards the left foot"
