@@ -158,7 +158,11 @@ impl StepQp<'_> {
     pub fn solve(&self) -> Result<StepSolution, String> {
         let n = self.x.len();
         let ns = self.rows.len();
-        if self.rhs.len() != ns || self.lower.len() != n || self.upper.len() != n {
+        if self.rhs.len() != ns
+            || self.lower.len() != n
+            || self.upper.len() != n
+            || !(self.linear.is_empty() || self.linear.len() == n)
+        {
             return Err("step QP: inconsistent sizes".into());
         }
         if self.ties.iter().any(|&(i, j)| i >= n || j >= n || i == j) {

@@ -6,14 +6,14 @@
 //! kick starts at rest (the project's `at_rest`, kept by both solvers).
 //!
 //! Not asserted, so printed: the paper's posture at the highest point (less hip flexion and more
-//! knee flexion than the sketch's) and the ankle coming down before the end. The optimizer stops
-//! after 125 iterations (line search failed at the smallest trust region, short of convergence)
-//! with the peak at 1.363 m, t_f 0.975 s, hip flexion 85.0° → 88.0° (more, not less as in the
-//! paper), knee 0.0° → +5.0° (straighter, not more flexed) and the peak at the last sample: not the
-//! paper's posture. (With the planted foot's slip counted in K whole, before the planted-foot
-//! tolerance, it stopped at 1.014 m after 200 iterations with the hip at 84.8° and the knee at
-//! +3.8°; before the face cuts, at 0.960 m with the knee at −0.2°: where the posture ends
-//! depends on where the unconverged optimizer stops.)
+//! knee flexion than the sketch's) and the ankle coming down before the end. The optimizer runs
+//! its 200 iterations, still climbing (short of convergence), to a peak of 1.717 m, t_f 0.895 s,
+//! hip flexion 85.0° → 115.8° (more, not less as in the paper), knee 0.0° → −4.4° (more flexed,
+//! as in the paper) and the peak at the last sample: half the paper's posture. (With the step
+//! QP's tied variables posed as equality rows it stopped after 125 iterations at 1.363 m, knee
+//! +5.0°; with the planted foot's slip counted in K whole, at 1.014 m after 200 iterations with
+//! the knee at +3.8°; before the face cuts, at 0.960 m with the knee at −0.2°: where the posture
+//! ends depends on where the unconverged optimizer stops.)
 
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
