@@ -8,9 +8,10 @@
 //! can use them: momentum no muscle paid for, since K judges each sample's torques and the body
 //! never had to reach that speed. With the planted foot's slip counted in K whole, its kick
 //! began with the right knee already extending at about 120°/s and the hip flexing at 90°/s and
-//! took the ankle to 1.244 m against 1.014 m from rest; with the planted-foot tolerance it begins
-//! with the hip flexing at 43°/s and stops (line search failed, 147 iterations) at 1.054 m against
-//! 1.363 m from rest. Neither optimization converges, so which is higher says where each stalled
+//! took the ankle to 1.244 m against 1.014 m from rest; with the planted-foot tolerance and the
+//! step QP's tied variables eliminated it begins with the hip flexing at 65°/s and stops (line
+//! search failed, 197 iterations) at 1.098 m against 1.717 m from rest (200 iterations, still
+//! climbing). Neither optimization converges, so which is higher says where each stalled
 //! (`cargo run --release -p sinew-optim --example kick_rest_conditions -- [start] [end]`
 //! compares the conditions). The end is left free, as the paper leaves it.
 
