@@ -196,9 +196,12 @@ impl StepQp<'_> {
             reduced.room_down[cj] = reduced.room_down[cj].min(down);
             reduced.room_up[cj] = reduced.room_up[cj].min(up);
         }
-        let (dz, t, multipliers) = self.solve_reduced(&reduced)?;
-        // d = Zz: tied pairs exactly equal; within the bounds exactly (the QP's tolerance may
-        // leave a hair outside).
+        let (mut dz, t, multipliers) = self.solve_reduced(&reduced)?;
+        // Within the bounds exactly (the QP's tolerance may leave a hair outside): each class
+        // within its tightest member's room, so that d = Zz keeps tied pairs exactly equal.
+        for (v, (down, up)) in dz.iter_mut().zip(reduced.room_down.iter().zip(&reduced.room_up)) {
+            *v = v.clamp(-down, *up);
+        }
         let d = (0..n)
             .map(|j| dz[class[j]].clamp(self.lower[j] - self.x[j], self.upper[j] - self.x[j]))
             .collect();
