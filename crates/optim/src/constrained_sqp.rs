@@ -48,6 +48,11 @@ pub trait ConstrainedProblem {
     fn has_new_rows(&self) -> bool {
         false
     }
+    /// Ranges of constraint rows whose gradients span a space of low rank (e.g. the
+    /// planted-foot rows of one sample), which the step QP poses through a basis of it.
+    fn row_groups(&self) -> Vec<std::ops::Range<usize>> {
+        Vec::new()
+    }
 }
 
 /// The state: x and the merit.
@@ -131,6 +136,7 @@ fn solve_step(
     lower: &[f64],
     upper: &[f64],
     ties: &[(usize, usize)],
+    row_groups: &[std::ops::Range<usize>],
     penalty: f64,
     trust: f64,
 ) -> Result<Step, String> {
@@ -146,6 +152,7 @@ fn solve_step(
         upper,
         trust,
         ties,
+        row_groups,
     }
     .solve()?;
     let sigma = sol.t.max(0.0);
@@ -212,8 +219,22 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
         let old_violation = self.k.iter().copied().fold(0.0f64, |acc, v| acc.max(v - eps));
         let (lower, upper, ties) = (&self.lower, &self.upper, &self.ties);
         let (gj, g) = (&self.gj, &self.g);
+        let groups = op.row_groups();
         let solve = |h: &BlockBfgs, rhs: &[f64]| {
-            solve_step(h, gj, rhs, old_violation, g, &x, lower, upper, ties, penalty, trust)
+            solve_step(
+                h,
+                gj,
+                rhs,
+                old_violation,
+                g,
+                &x,
+                lower,
+                upper,
+                ties,
+                &groups,
+                penalty,
+                trust,
+            )
         };
         let step = with_hessian_restart(&mut self.hessian, |h| solve(h, &rhs)).map_err(ArgminError::msg)?;
         let max_mu = step.multipliers.iter().copied().fold(0.0, f64::max);

@@ -60,6 +60,21 @@ impl ConstrainedProblem for SpacetimeProblem<'_> {
     fn has_new_rows(&self) -> bool {
         self.cuts.has_pending()
     }
+    /// Each sample's planted-foot rows (both signs of every residual coordinate, after the
+    /// K and ZMP rows): the residuals of a rigid sole move with the foot's few DOFs, so their
+    /// gradients span a space of rank about 6 (30 residual coordinates on the kick's left foot).
+    fn row_groups(&self) -> Vec<std::ops::Range<usize>> {
+        let eval = &self.evaluator.eval;
+        let mut start = 2 * eval.samples.len();
+        eval.planted_residuals
+            .iter()
+            .map(|res| {
+                let range = start..start + 2 * res.len();
+                start = range.end;
+                range
+            })
+            .collect()
+    }
     fn epsilon(&self) -> f64 {
         (1.0 + SQRT_OFFSET).sqrt()
     }

@@ -165,6 +165,7 @@ fn solve_step_scaled(
         upper,
         trust,
         ties,
+        row_groups: &[],
     }
     .solve()?;
     Ok(Step {

@@ -17,6 +17,15 @@
 //! variables, and a tied pair moves at most Δ/√2). Of x's bounds, only the rows a step inside the
 //! box can reach are posed. The multipliers of the sample rows are those of the same
 //! constraints on d.
+//!
+//! Row groups (`row_groups`): rows whose gradients span a space of low rank r — the spacetime
+//! SQP's planted-foot rows of one sample, both signs of every coordinate of every sole vertex
+//! (30 coordinates, rank 6 on the kick: a rigid foot's residuals move with its pose) — are
+//! posed through an orthonormal basis U of that space: r auxiliary variables w = Uᵀe (equality
+//! rows, dense) and each row cᵀw − t ≤ b with r + 1 entries, instead of one dense row each. On
+//! the kick's height optimization (171 free variables, ~1280 rows of which ~650 within reach,
+//! most of them planted-foot rows) this took the step QP's KKT factorization from most of an
+//! iteration's time to a fraction: 200 iterations in 36 s instead of 88 s.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -50,6 +59,10 @@ pub struct StepQp<'a> {
     pub trust: f64,
     /// Pairs (i, j) of variables that stay equal: rows d_i = d_j.
     pub ties: &'a [(usize, usize)],
+    /// Ranges of rows whose gradients span a space of low rank (the planted-foot rows of one
+    /// sample: a rigid foot's residuals move with its few DOFs); each is posed through a basis
+    /// of that space (see [`low_rank_group`]). Empty: none.
+    pub row_groups: &'a [std::ops::Range<usize>],
 }
 
 /// The error of a step QP whose quasi-Newton matrix has lost positive definiteness to rounding
@@ -153,6 +166,43 @@ struct ReducedQp {
     room_up: Vec<f64>,
 }
 
+/// Below this fraction of the largest singular value a direction of a row group is dropped
+/// (the planted-foot rows' gradients come from finite differences: on the kick their
+/// seventh singular value is ~5e-8 of the first, the sixth ~1.6e-2).
+const GROUP_RANK_TOLERANCE: f64 = 1e-5;
+
+/// The columns M (n × p, p rows of a group in e) as M ≈ U C, U (n × r) orthonormal, C (r × p),
+/// from the eigen-decomposition of MᵀM, keeping the directions with singular values above
+/// [`GROUP_RANK_TOLERANCE`] of the largest; `None` when that saves no dense row (r ≥ p / 2).
+fn low_rank_group(columns: &DMatrix<f64>) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
+    let p = columns.ncols();
+    if p < 4 {
+        return None;
+    }
+    let gram = columns.transpose() * columns;
+    let eigen = gram.symmetric_eigen();
+    let largest = eigen.eigenvalues.iter().copied().fold(0.0f64, f64::max);
+    if largest <= 0.0 {
+        return None;
+    }
+    let kept: Vec<usize> = (0..p)
+        .filter(|&i| eigen.eigenvalues[i] > GROUP_RANK_TOLERANCE * GROUP_RANK_TOLERANCE * largest)
+        .collect();
+    let r = kept.len();
+    if 2 * r >= p {
+        return None;
+    }
+    // U = M V_r Σ_r⁻¹, C = Σ_r V_rᵀ = Uᵀ M.
+    let mut basis = DMatrix::zeros(columns.nrows(), r);
+    for (c, &i) in kept.iter().enumerate() {
+        let sigma = eigen.eigenvalues[i].sqrt();
+        let u = columns * eigen.eigenvectors.column(i) / sigma;
+        basis.set_column(c, &u);
+    }
+    let coefficients = basis.transpose() * columns;
+    Some((basis, coefficients))
+}
+
 impl StepQp<'_> {
     /// Solves the QP.
     pub fn solve(&self) -> Result<StepSolution, String> {
@@ -245,18 +295,55 @@ impl StepQp<'_> {
             })
             .collect();
         let nposed = posed.len();
-        let nvar = n + 1;
+        // The posed rows of each low-rank group, through a basis: w_g = U_gᵀe (equality rows),
+        // each row cᵀw_g − t ≤ b.
+        let mut position = vec![usize::MAX; ns];
+        for (r, &i) in posed.iter().enumerate() {
+            position[i] = r;
+        }
+        let mut groups: Vec<(Vec<usize>, DMatrix<f64>, DMatrix<f64>)> = Vec::new();
+        let mut grouped = vec![false; nposed];
+        for range in self.row_groups {
+            let members: Vec<usize> = range
+                .clone()
+                .filter(|&i| i < ns && position[i] != usize::MAX)
+                .map(|i| position[i])
+                .collect();
+            let columns = DMatrix::from_fn(n, members.len(), |k, j| rows_e[(k, posed[members[j]])]);
+            if let Some((basis, coefficients)) = low_rank_group(&columns) {
+                for &r in &members {
+                    grouped[r] = true;
+                }
+                groups.push((members, basis, coefficients));
+            }
+        }
+        let n_eq: usize = groups.iter().map(|g| g.1.ncols()).sum();
+        let nvar = n + 1 + n_eq;
         let t_row = usize::from(self.t_nonnegative);
-        let box_start = nposed + t_row;
+        let posed_start = n_eq;
+        let box_start = posed_start + nposed + t_row;
         let bound_start = box_start + 2 * n;
         let n_rows = bound_start + bound_rows.len();
-        // Column-major A: for e_k the sample rows, the box rows, then the bound rows.
+        // Column-major A: for e_k the equality rows of the groups' bases, the ungrouped sample
+        // rows, the box rows, then the bound rows; for t its column; for each w_g its equality
+        // rows and its group's rows.
         let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
         for k in 0..n {
+            let mut eq_row = 0;
+            for (_, basis, _) in &groups {
+                for c in 0..basis.ncols() {
+                    let v = basis[(k, c)];
+                    if v != 0.0 {
+                        rowval.push(eq_row + c);
+                        nzval.push(-v);
+                    }
+                }
+                eq_row += basis.ncols();
+            }
             for (r, &i) in posed.iter().enumerate() {
                 let v = rows_e[(k, i)];
-                if v != 0.0 {
-                    rowval.push(r);
+                if !grouped[r] && v != 0.0 {
+                    rowval.push(posed_start + r);
                     nzval.push(v);
                 }
             }
@@ -274,16 +361,35 @@ impl StepQp<'_> {
             colptr.push(rowval.len());
         }
         for r in 0..nposed {
-            rowval.push(r);
+            rowval.push(posed_start + r);
             nzval.push(-1.0);
         }
         if self.t_nonnegative {
-            rowval.push(nposed);
+            rowval.push(posed_start + nposed);
             nzval.push(-1.0);
         }
         colptr.push(rowval.len());
+        let mut eq_row = 0;
+        for (members, basis, coefficients) in &groups {
+            for c in 0..basis.ncols() {
+                // w_c: +1 in its equality row, its coefficient in each of the group's rows
+                // (in row order: the members are increasing).
+                rowval.push(eq_row + c);
+                nzval.push(1.0);
+                for (j, &r) in members.iter().enumerate() {
+                    let v = coefficients[(c, j)];
+                    if v != 0.0 {
+                        rowval.push(posed_start + r);
+                        nzval.push(v);
+                    }
+                }
+                colptr.push(rowval.len());
+            }
+            eq_row += basis.ncols();
+        }
         let a = CscMatrix::new(n_rows, nvar, colptr, rowval, nzval);
         let mut b = Vec::with_capacity(n_rows);
+        b.extend(std::iter::repeat_n(0.0, n_eq));
         b.extend(posed.iter().map(|&i| self.rhs[i]));
         if self.t_nonnegative {
             b.push(0.0);
@@ -299,7 +405,12 @@ impl StepQp<'_> {
         );
         let mut q: Vec<f64> = linear_e.iter().copied().collect();
         q.push(self.t_cost);
-        let cones = [SupportedConeT::NonnegativeConeT(n_rows)];
+        q.extend(std::iter::repeat_n(0.0, n_eq));
+        let mut cones = Vec::with_capacity(2);
+        if n_eq > 0 {
+            cones.push(SupportedConeT::ZeroConeT(n_eq));
+        }
+        cones.push(SupportedConeT::NonnegativeConeT(n_rows - n_eq));
         let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, step_qp_settings()?).map_err(|e| e.to_string())?;
         solver.solve();
         match solver.solution.status {
@@ -310,7 +421,7 @@ impl StepQp<'_> {
         let z = inv.transpose() * DVector::from_column_slice(&sol.x[..n]);
         let mut multipliers = vec![0.0; ns];
         for (r, &i) in posed.iter().enumerate() {
-            multipliers[i] = sol.z[r];
+            multipliers[i] = sol.z[posed_start + r];
         }
         Ok((z.iter().copied().collect(), sol.x[n], multipliers))
     }
@@ -341,6 +452,7 @@ mod tests {
             upper: &[5.0, 5.0],
             trust,
             ties: &[],
+            row_groups: &[],
         }
     }
 
@@ -469,11 +581,81 @@ mod tests {
             upper: &[5.0, 0.5, 5.0],
             trust: 10.0,
             ties: &ties,
+            row_groups: &[],
         };
         let s = qp.solve().unwrap();
         // Unbounded, δ = 3/3 = 1; x₁ ≤ 0.5 caps all three.
         assert_eq!(s.d[0], s.d[1]);
         assert_eq!(s.d[1], s.d[2]);
         assert!((s.d[0] - 0.5).abs() < 1e-7, "{:?}", s.d);
+    }
+
+    #[test]
+    fn a_low_rank_row_group_gives_the_same_step_as_its_rows() {
+        // Six variables, a non-diagonal H; rows 1..9 are ± combinations of two directions
+        // (rank 2 of 8 rows), rows 0 and 9 stand alone.
+        let mut h = BlockBfgs::new(6, None);
+        h.update(&[1.0, 0.5, 0.0, 0.0, -0.3, 0.1], &[2.0, 1.0, 0.3, 0.0, -0.5, 0.2]);
+        h.update(&[0.0, 1.0, 0.2, -0.4, 0.0, 0.3], &[0.1, 1.8, 0.5, -0.9, 0.1, 0.4]);
+        let a = [0.3, -0.2, 0.5, 0.1, 0.0, 0.4];
+        let b = [-0.1, 0.6, 0.0, 0.2, -0.3, 0.1];
+        let mut rows = vec![vec![0.2, 0.1, -0.3, 0.0, 0.5, 0.0]];
+        let mut rhs = vec![0.3];
+        for (i, (ca, cb)) in [(1.0, 0.0), (0.0, 1.0), (1.0, 1.0), (2.0, -1.0)].iter().enumerate() {
+            let g: Vec<f64> = a.iter().zip(&b).map(|(x, y)| ca * x + cb * y).collect();
+            rows.push(g.clone());
+            rows.push(g.iter().map(|v| -v).collect());
+            rhs.push(0.02 + 0.01 * i as f64);
+            rhs.push(0.05);
+        }
+        rows.push(vec![0.0, 0.0, 0.4, -0.2, 0.1, 0.3]);
+        rhs.push(0.1);
+        let group = 1..9;
+        let groups = std::slice::from_ref(&group);
+        let qp = |row_groups| StepQp {
+            hessian: &h,
+            linear: &[1.0, -2.0, 0.5, 0.3, -1.0, 0.8],
+            t_cost: 10.0,
+            t_nonnegative: true,
+            rows: &rows,
+            rhs: &rhs,
+            x: &[0.0; 6],
+            lower: &[-5.0; 6],
+            upper: &[5.0; 6],
+            trust: 2.0,
+            ties: &[],
+            row_groups,
+        };
+        let plain = qp(&[]).solve().unwrap();
+        let grouped = qp(groups).solve().unwrap();
+        for k in 0..6 {
+            assert!(
+                (plain.d[k] - grouped.d[k]).abs() < 1e-7,
+                "{:?} vs {:?}",
+                plain.d,
+                grouped.d
+            );
+        }
+        assert!((plain.t - grouped.t).abs() < 1e-7);
+        for (p, g) in plain.multipliers.iter().zip(&grouped.multipliers) {
+            assert!(
+                (p - g).abs() < 1e-6,
+                "{:?} vs {:?}",
+                plain.multipliers,
+                grouped.multipliers
+            );
+        }
+        assert!(
+            plain.multipliers[1..9].iter().any(|m| *m > 0.1),
+            "some grouped row binds: {:?}",
+            plain.multipliers
+        );
+        // The group is posed through two directions.
+        let columns = DMatrix::from_fn(6, 8, |k, j| rows[1 + j][k]);
+        let (basis, coefficients) = low_rank_group(&columns).unwrap();
+        assert_eq!(basis.ncols(), 2);
+        assert!((&basis * &coefficients - &columns).abs().max() < 1e-12);
+        // Full rank: nothing to gain.
+        assert!(low_rank_group(&DMatrix::identity(6, 6)).is_none());
     }
 }
