@@ -9,9 +9,9 @@
 //! never had to reach that speed. With the planted foot's slip counted in K whole, its kick
 //! began with the right knee already extending at about 120°/s and the hip flexing at 90°/s and
 //! took the ankle to 1.244 m against 1.014 m from rest; with the planted-foot tolerance and the
-//! step QP's tied variables eliminated it begins with the hip flexing at 65°/s and stops (line
-//! search failed, 197 iterations) at 1.098 m against 1.717 m from rest (200 iterations, still
-//! climbing). Neither optimization converges, so which is higher says where each stalled
+//! step QP as it is now it begins with the hip flexing at 63°/s and reaches 1.096 m in 200
+//! iterations against 1.386 m from rest. Neither optimization converges, so which is higher
+//! says where each stopped
 //! (`cargo run --release -p sinew-optim --example kick_rest_conditions -- [start] [end]`
 //! compares the conditions). The end is left free, as the paper leaves it.
 

@@ -7,13 +7,13 @@
 //!
 //! Not asserted, so printed: the paper's posture at the highest point (less hip flexion and more
 //! knee flexion than the sketch's) and the ankle coming down before the end. The optimizer runs
-//! its 200 iterations, still climbing (short of convergence), to a peak of 1.717 m, t_f 0.895 s,
-//! hip flexion 85.0° → 115.8° (more, not less as in the paper), knee 0.0° → −4.4° (more flexed,
-//! as in the paper) and the peak at the last sample: half the paper's posture. (With the step
-//! QP's tied variables posed as equality rows it stopped after 125 iterations at 1.363 m, knee
-//! +5.0°; with the planted foot's slip counted in K whole, at 1.014 m after 200 iterations with
-//! the knee at +3.8°; before the face cuts, at 0.960 m with the knee at −0.2°: where the posture
-//! ends depends on where the unconverged optimizer stops.)
+//! its 200 iterations, short of convergence, to a peak of 1.386 m, t_f 0.913 s, hip flexion
+//! 85.0° → 98.8° (more, not less as in the paper), knee 0.0° → +8.5° (straighter, not more
+//! flexed) and the peak at the last sample: not the paper's posture. Where it ends depends on
+//! the path of the unconverged optimizer: with the planted-foot rows posed one dense row each
+//! (same QP, other rounding) it reached 1.717 m with the knee 4.4° flexed; with the tied
+//! variables as equality rows, 1.363 m (125 iterations, knee +5.0°); with the planted foot's
+//! slip counted in K whole, 1.014 m (knee +3.8°); before the face cuts, 0.960 m (knee −0.2°).
 
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
