@@ -37,6 +37,24 @@ fn harness() -> Harness<'static, Host> {
     harness_with(kick_state(), egui::vec2(1200.0, 900.0), None, |_| {})
 }
 
+/// Clicks the solver button `label` until its job runs. The accessibility click on Fatigue ×N
+/// is sometimes lost when this binary's GUI tests run side by side (4 of 22 full runs on the
+/// 2-core machine: the job never started and the status stayed at the open, also after 10 s;
+/// a stable id for the buttons did not help; root cause not found, noted on the GUI issue), so
+/// a lost click is sent again, at most twice more.
+fn click_until_running(harness: &mut Harness<'_, Host>, label: &str) {
+    for _ in 0..3 {
+        harness.get_by_label(label).click_accesskit();
+        if step_until(harness, Duration::from_secs(2), |a| a.solver_panel().running()) {
+            return;
+        }
+    }
+    panic!(
+        "{label} does not start the worker: {:?}",
+        harness.state().app().status()
+    );
+}
+
 /// Waits for the force pass of the displayed motion.
 fn wait_for_forces(harness: &mut Harness<'_, Host>) {
     assert!(
@@ -156,15 +174,13 @@ fn cancel_stops_a_fatigue_run() {
         panel.objective = ObjectiveChoice::Height;
         panel.point = "ankle_r".into();
         panel.repetitions = 20;
-        panel.max_iterations = 3;
+        // Long enough to be cancelled midway: with a few iterations a repetition ends in well
+        // under a second and a still-feasible optimum is kept for the next ones, so the whole
+        // run could end before Cancel.
+        panel.max_iterations = 200;
     }
     harness.step();
-    harness.get_by_label("Fatigue ×20").click_accesskit();
-    harness.step();
-    assert!(
-        harness.state().app().solver_panel().running(),
-        "Fatigue starts the worker"
-    );
+    click_until_running(&mut harness, "Fatigue ×20");
     assert!(
         step_until(&mut harness, Duration::from_secs(120), |a| a
             .solver_panel()
@@ -429,7 +445,7 @@ fn after_a_fatigue_run_the_colours_are_those_of_the_tired_body_until_an_edit() {
         panel.max_iterations = 1;
     }
     harness.step();
-    harness.get_by_label("Fatigue ×2").click_accesskit();
+    click_until_running(&mut harness, "Fatigue ×2");
     assert!(
         step_until(&mut harness, Duration::from_secs(600), |a| !a.solver_panel().running()),
         "the fatigue run did not end"
