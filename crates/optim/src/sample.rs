@@ -17,9 +17,9 @@
 //! torque and balance had to fit in what the feet left over, and a B-spline per coordinate
 //! cannot hold a sole exactly still while the pelvis moves: the half gait cycle stalled at
 //! max K ≈ 16, all of it slip (≈ 3 mm at the worst coordinate, no torque beyond the muscles),
-//! and the optimized kick reached 1.01 m. With 2 mm per coordinate the gait repairs to max K
-//! 0.79 and the kick reaches 1.36 m. 2 mm is about a hundredth of a sole's length: foot skate
-//! too small to see.
+//! and the optimized kick reached 1.01 m. With 2 mm per coordinate the gait repaired to max K
+//! 0.79 and the kick reached 1.36 m (with the step QP of then; the README has today's
+//! figures). 2 mm is about a hundredth of a sole's length: foot skate too small to see.
 
 use glam::DVec3;
 use sinew_core::Model;

@@ -57,7 +57,7 @@ pub struct StepQp<'a> {
     pub upper: &'a [f64],
     /// Δ.
     pub trust: f64,
-    /// Pairs (i, j) of variables that stay equal: rows d_i = d_j.
+    /// Pairs (i, j) of variables that stay equal (one variable of the QP: d_i = d_j exactly).
     pub ties: &'a [(usize, usize)],
     /// Ranges of rows whose gradients span a space of low rank (the planted-foot rows of one
     /// sample: a rigid foot's residuals move with its few DOFs); each is posed through a basis
