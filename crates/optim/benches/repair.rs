@@ -2,11 +2,12 @@
 //! 34 DOFs × 6 control points + t_f = 205 variables):
 //!
 //! - `K/…`: one evaluation of K at every sample at n_s = 50, without and with the gradients;
-//! - `sqp_iteration/…`: one iteration of the minimax SQP at n_s = 50 from the kick's x — the
-//!   solver's `next_iter` alone (step QP, line-search evaluations, the gradient evaluation at the
-//!   accepted point and the BFGS update); building the problem and the solver's `init` (one
-//!   evaluation with gradients) happen outside the timed part. It is the first iteration
-//!   (H = I, initial trust region), not an average one: `whole_repair` prints the average;
+//! - `sqp_iteration/…`: one iteration of the minimax SQP from the kick's x, at the project's
+//!   own sample count and at n_s = 50 — the solver's `next_iter` alone (step QP, line-search
+//!   evaluations, the gradient evaluation at the accepted point and the BFGS update); building
+//!   the problem and the solver's `init` (one evaluation with gradients) happen outside the
+//!   timed part. It is the first iteration (H = I, initial trust region), not an average one:
+//!   `whole_repair` prints the average;
 //! - `whole_repair/…`: the whole repair at the project's own n_s (20) and ε (1 N²·m²), setup
 //!   included.
 //!
@@ -75,11 +76,21 @@ fn bench_k(c: &mut Criterion) {
 }
 
 fn bench_sqp_iteration(c: &mut Criterion) {
-    let (_, problem, motion) = kick_problem(Some(50));
-    let (ns, nv) = (problem.n_samples, problem.n_variables());
-    let x0 = motion.to_vector();
     let mut group = c.benchmark_group("sqp_iteration");
     group.sampling_mode(SamplingMode::Flat).sample_size(10);
+    for n_s in [None, Some(50)] {
+        bench_first_iteration(&mut group, n_s);
+    }
+    group.finish();
+}
+
+fn bench_first_iteration(
+    group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    n_s: Option<usize>,
+) {
+    let (_, problem, motion) = kick_problem(n_s);
+    let (ns, nv) = (problem.n_samples, problem.n_variables());
+    let x0 = motion.to_vector();
     group.bench_function(format!("first n_s={ns} vars={nv}"), |b| {
         b.iter_batched(
             || {
@@ -101,7 +112,6 @@ fn bench_sqp_iteration(c: &mut Criterion) {
             BatchSize::PerIteration,
         )
     });
-    group.finish();
 }
 
 fn bench_whole_repair(c: &mut Criterion) {

@@ -426,6 +426,21 @@ impl FeasibilityProblem {
         threshold: f64,
         out: &mut Evaluation,
     ) -> Result<bool, String> {
+        // Run on one of rayon's workers: each sample solves its leg blocks side by side, and a
+        // parallel call from outside the pool is injected and waited for through a lock, once
+        // per sample; from a worker it is a join (`cargo bench --bench repair`: the first SQP
+        // iteration at n_s = 52, 40 → 36 ms).
+        rayon::scope(|_| self.evaluate_samples_below_in_pool(motion, ws, snapshots, threshold, out))
+    }
+
+    fn evaluate_samples_below_in_pool(
+        &self,
+        motion: &SplineMotion,
+        ws: &mut SampleWorkspace,
+        snapshots: bool,
+        threshold: f64,
+        out: &mut Evaluation,
+    ) -> Result<bool, String> {
         let gradients = snapshots;
         let model = &self.body.model;
         let nd = self.dofs.len();

@@ -13,7 +13,9 @@
 //!   muscle–DOF bipartite graph (for gait2392: right leg, left leg, trunk). Each block is one
 //!   Clarabel QP, set up at its first solve and updated in place afterwards (only the moment-arm
 //!   values of the fixed sparsity pattern and the torques change); nothing is allocated per
-//!   solve.
+//!   solve. A block is solved first without its upper bounds, whose KKT system is a third
+//!   smaller; only when that optimum has an activation above a_max is the whole QP solved (on
+//!   subject01's walk: 270 → 210 µs per frame).
 //! * **Unactuated DOFs.** A DOF that no muscle crosses cannot be balanced by muscles: its torque
 //!   is reported in [`SoFrame::unmet`] (not an error), for the caller to absorb (e.g. with
 //!   [`WeakResiduals`] on the pelvis) or to report.
@@ -122,12 +124,16 @@ fn settings() -> DefaultSettings<f64> {
     // on real walking frames. Two refinement steps (Clarabel's default is up to ten) and gap
     // tolerances of 1e-8 (were 1e-9): 427 → 352 µs per frame (`cargo bench --bench
     // static_optimization`), with the reference frames' figures against OpenSim unchanged
-    // (objective −0.0119 %, |ΔF| ≤ 1.465 N; |R F − τ| 1.6e-12).
+    // (objective −0.0119 %, |ΔF| ≤ 1.465 N; |R F − τ| 1.6e-12). Refinement stops once the KKT
+    // residual is 1e-10 (absolute or relative; Clarabel's defaults 1e-12 and 1e-13 made it take
+    // both steps at every iteration): 216 → 189 µs, the same figures against OpenSim.
     DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
         .iterative_refinement_max_iter(2)
+        .iterative_refinement_reltol(1e-10)
+        .iterative_refinement_abstol(1e-10)
         .tol_gap_abs(1e-8)
         .tol_gap_rel(1e-8)
         .tol_feas(1e-10)
@@ -136,21 +142,13 @@ fn settings() -> DefaultSettings<f64> {
         .expect("valid Clarabel settings")
 }
 
-/// One independent QP: some muscles and the DOFs they (alone) cross.
-struct Block {
-    /// Global muscle indices (ascending).
-    muscles: Vec<usize>,
-    /// Global DOF indices (ascending).
-    dofs: Vec<usize>,
-    /// `slots[k][j]`: (index into `a.nzval`, F0) of the j-th muscle of the pattern's list for
-    /// DOF `dofs[k]`; `usize::MAX` for muscles of other blocks (none: a block holds every muscle
-    /// of its DOFs).
+/// One Clarabel QP of a block: `A = [R F0 (local DOFs); −I]` with, when `upper`, `+I` below,
+/// and `b = [τ; −a_min]` (then `a_max`).
+struct Stage {
+    /// `slots[k][j]`: index into `a.nzval` and F0 of the j-th muscle of the pattern's list for
+    /// DOF k of the block.
     slots: Vec<Vec<(usize, f64)>>,
-    /// F0 per local muscle.
-    f0: Vec<f64>,
-    /// A = [R F0 (local DOFs); −I; +I].
     a: CscMatrix<f64>,
-    /// b = [τ; −a_min; a_max].
     b: Vec<f64>,
     p: CscMatrix<f64>,
     q: Vec<f64>,
@@ -158,8 +156,15 @@ struct Block {
     solver: Option<DefaultSolver<f64>>,
 }
 
-impl Block {
-    fn new(pattern: &CrossingPattern, muscles: Vec<usize>, dofs: Vec<usize>, f0: &[f64], options: SoOptions) -> Self {
+impl Stage {
+    fn new(
+        pattern: &CrossingPattern,
+        muscles: &[usize],
+        dofs: &[usize],
+        f0: &[f64],
+        options: SoOptions,
+        upper: bool,
+    ) -> Self {
         let n = muscles.len();
         let nd = dofs.len();
         // Local index of each global muscle of the block.
@@ -188,31 +193,34 @@ impl Block {
             }
             rowval.push(nd + i);
             nzval.push(-1.0);
-            rowval.push(nd + n + i);
-            nzval.push(1.0);
+            if upper {
+                rowval.push(nd + n + i);
+                nzval.push(1.0);
+            }
             colptr.push(rowval.len());
         }
-        let mut b = vec![0.0; nd + 2 * n];
+        let n_bounds = if upper { 2 * n } else { n };
+        let mut b = vec![0.0; nd + n_bounds];
         b[nd..nd + n].fill(-options.activation_min);
         b[nd + n..].fill(options.activation_max);
         Self {
-            f0: muscles.iter().map(|&m| f0[m]).collect(),
-            a: CscMatrix::new(nd + 2 * n, n, colptr, rowval, nzval),
+            slots,
+            a: CscMatrix::new(nd + n_bounds, n, colptr, rowval, nzval),
             b,
             p: CscMatrix::new(n, n, (0..=n).collect(), (0..n).collect(), vec![2.0; n]),
             q: vec![0.0; n],
-            cones: vec![SupportedConeT::ZeroConeT(nd), SupportedConeT::NonnegativeConeT(2 * n)],
+            cones: vec![
+                SupportedConeT::ZeroConeT(nd),
+                SupportedConeT::NonnegativeConeT(n_bounds),
+            ],
             solver: None,
-            muscles,
-            dofs,
-            slots,
         }
     }
 
     /// Writes the data of one frame and solves; `Ok(status)` of Clarabel, `Err` when Clarabel
     /// refused the data.
-    fn solve(&mut self, tau: &[f64], moment_arms: &[Vec<f64>]) -> Result<SolverStatus, String> {
-        for (k, &d) in self.dofs.iter().enumerate() {
+    fn solve(&mut self, dofs: &[usize], tau: &[f64], moment_arms: &[Vec<f64>]) -> Result<SolverStatus, String> {
+        for (k, &d) in dofs.iter().enumerate() {
             for (&(slot, f0), &r) in self.slots[k].iter().zip(&moment_arms[d]) {
                 if let Some(v) = self.a.nzval.get_mut(slot) {
                     *v = r * f0;
@@ -239,6 +247,76 @@ impl Block {
     fn x(&self) -> &[f64] {
         self.solver.as_ref().map_or(&[], |s| &s.solution.x)
     }
+
+    fn iterations(&self) -> u32 {
+        self.solver.as_ref().map_or(0, |s| s.info.iterations)
+    }
+}
+
+/// One independent problem: some muscles and the DOFs they (alone) cross.
+///
+/// It is solved first without the upper bounds `x ≤ a_max` (a third smaller KKT system, fewer
+/// interior-point iterations): when that optimum keeps every activation ≤ a_max it is the
+/// optimum of the whole problem too (it is feasible there, and no point of the smaller feasible
+/// set can do better than the optimum of the larger one), else the whole problem is solved. An
+/// infeasible relaxation means an infeasible problem.
+struct Block {
+    /// Global muscle indices (ascending).
+    muscles: Vec<usize>,
+    /// Global DOF indices (ascending).
+    dofs: Vec<usize>,
+    /// F0 per local muscle.
+    f0: Vec<f64>,
+    activation_max: f64,
+    /// Without the upper bounds.
+    relaxed: Stage,
+    /// With every bound.
+    full: Stage,
+    /// Whether the last solve needed `full`.
+    used_full: bool,
+}
+
+impl Block {
+    fn new(pattern: &CrossingPattern, muscles: Vec<usize>, dofs: Vec<usize>, f0: &[f64], options: SoOptions) -> Self {
+        Self {
+            f0: muscles.iter().map(|&m| f0[m]).collect(),
+            activation_max: options.activation_max,
+            relaxed: Stage::new(pattern, &muscles, &dofs, f0, options, false),
+            full: Stage::new(pattern, &muscles, &dofs, f0, options, true),
+            used_full: false,
+            muscles,
+            dofs,
+        }
+    }
+
+    /// Solves one frame; `Ok(status)` of Clarabel, `Err` when Clarabel refused the data.
+    fn solve(&mut self, tau: &[f64], moment_arms: &[Vec<f64>]) -> Result<SolverStatus, String> {
+        self.used_full = false;
+        let status = self.relaxed.solve(&self.dofs, tau, moment_arms)?;
+        let within = |x: &[f64]| x.iter().all(|&v| v <= self.activation_max);
+        if matches!(status, SolverStatus::PrimalInfeasible) || (is_solved(status) && within(self.relaxed.x())) {
+            return Ok(status);
+        }
+        self.used_full = true;
+        self.full.solve(&self.dofs, tau, moment_arms)
+    }
+
+    fn x(&self) -> &[f64] {
+        if self.used_full {
+            self.full.x()
+        } else {
+            self.relaxed.x()
+        }
+    }
+
+    /// Clarabel's iterations at the last solve, both stages together.
+    fn iterations(&self) -> u32 {
+        self.relaxed.iterations() + if self.used_full { self.full.iterations() } else { 0 }
+    }
+}
+
+fn is_solved(status: SolverStatus) -> bool {
+    matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved)
 }
 
 /// Static optimization for one crossing pattern and one set of F0, set up once; call
@@ -329,12 +407,10 @@ impl StaticOptimization {
         self.blocks.iter().map(|b| (b.muscles.as_slice(), b.dofs.as_slice()))
     }
 
-    /// Clarabel's iteration count per block at the last solve (0 before the first).
+    /// Clarabel's iteration count per block at the last solve, both stages of a block that
+    /// needed the whole problem together (0 before the first).
     pub fn iterations(&self) -> Vec<u32> {
-        self.blocks
-            .iter()
-            .map(|b| b.solver.as_ref().map_or(0, |s| s.info.iterations))
-            .collect()
+        self.blocks.iter().map(Block::iterations).collect()
     }
 
     /// DOFs that no muscle crosses.
@@ -395,7 +471,7 @@ impl StaticOptimization {
             .map(|b| b.solve(tau, moment_arms))
             .collect_into_vec(&mut statuses);
         for (b, status) in self.blocks.iter().zip(statuses.drain(..)) {
-            let ok = matches!(status, Ok(SolverStatus::Solved) | Ok(SolverStatus::AlmostSolved));
+            let ok = matches!(status, Ok(s) if is_solved(s));
             if ok {
                 for (&m, (&x, &f0)) in b.muscles.iter().zip(b.x().iter().zip(&b.f0)) {
                     self.frame.activations[m] = x;

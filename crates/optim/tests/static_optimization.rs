@@ -270,6 +270,24 @@ fn a_torque_beyond_the_muscles_is_an_infeasible_status_and_the_next_frame_solves
 }
 
 #[test]
+fn an_active_upper_bound_is_met_and_the_next_frame_drops_it() {
+    let (pattern, f0) = small();
+    let mut so = StaticOptimization::new(pattern, &f0, SoOptions::default()).unwrap();
+    let arms = vec![vec![0.05, 0.02], vec![-0.03], vec![]];
+    // DOF 0: 50 x0 + 10 x1 = 55. Without the upper bound x ∝ (50, 10) would give x0 = 1.058;
+    // with it x0 = 1 and x1 = 0.5 (KKT: λ = 0.1, the bound's multiplier 50λ − 2 = 3 ≥ 0).
+    let s = so.solve(&[55.0, -6.0, 0.0], &arms).unwrap().clone();
+    assert!(s.is_solved(), "{:?}", s.status);
+    assert!((s.activations[0] - 1.0).abs() < 1e-7, "{:?}", s.activations);
+    assert!((s.activations[1] - 0.5).abs() < 1e-6, "{:?}", s.activations);
+    assert!((s.objective - (1.0 + 0.25 + 0.0625)).abs() < 1e-6, "{}", s.objective);
+    // The next frame's optimum is inside the bounds again.
+    let s = so.solve(&[20.0, -6.0, 0.0], &arms).unwrap();
+    assert!((s.activations[0] - 20.0 * 50.0 / 2600.0).abs() < 1e-7);
+    assert!((s.activations[1] - 20.0 * 10.0 / 2600.0).abs() < 1e-7);
+}
+
+#[test]
 fn bad_input_is_an_error_not_a_panic() {
     let (pattern, f0) = small();
     let bad = |p: CrossingPattern, f0: &[f64], o: SoOptions| StaticOptimization::new(p, f0, o).err();
