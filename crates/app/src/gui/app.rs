@@ -537,13 +537,20 @@ impl SinewApp {
         }
         self.advance_playback(ui);
 
-        egui::Panel::top("sinew-top").show(ui, |ui| self.top_bar(ui));
+        let bare = bare_panel_frame(ui.style());
+        egui::Panel::top("sinew-top")
+            .frame(bare)
+            .show(ui, |ui| self.top_bar(ui));
         egui::Panel::bottom("sinew-status")
+            .frame(bare)
             .exact_size(24.0)
             .show(ui, |ui| self.status_bar(ui));
-        egui::Panel::bottom("sinew-timeline").show(ui, |ui| self.timeline(ui));
+        egui::Panel::bottom("sinew-timeline")
+            .frame(bare)
+            .show(ui, |ui| self.timeline(ui));
         self.plot_area(ui);
         egui::Panel::right("sinew-side")
+            .frame(bare)
             .resizable(true)
             .default_size(320.0)
             .min_size(260.0)
@@ -551,6 +558,7 @@ impl SinewApp {
                 egui::ScrollArea::vertical().show(ui, |ui| self.side_panel(ui));
             });
         egui::Panel::left("sinew-keyframes")
+            .frame(bare)
             .resizable(true)
             .default_size(300.0)
             .min_size(220.0)
@@ -1243,7 +1251,8 @@ impl SinewApp {
 
     fn plot_area(&mut self, ui: &mut egui::Ui) {
         let open = self.plots.open;
-        let panel = egui::Panel::bottom("sinew-plots").resizable(open);
+        let bare = bare_panel_frame(ui.style());
+        let panel = egui::Panel::bottom("sinew-plots").frame(bare).resizable(open);
         let panel = if open {
             panel.default_size(plots::DEFAULT_HEIGHT).min_size(120.0)
         } else {
@@ -1421,9 +1430,22 @@ impl SinewApp {
     }
 }
 
+/// A panel's frame without its fill: the window is cleared to the panels' colour instead
+/// ([`eframe::App::clear_color`] below). A fill is a textured, blended triangle pair over the
+/// whole panel, and on a software rasterizer (lavapipe) those pixels were most of a frame's cost:
+/// under Xvfb at 1280×800, a playing frame took 45 ms with the fills and 25 ms without.
+fn bare_panel_frame(style: &egui::Style) -> egui::Frame {
+    egui::Frame::side_top_panel(style).fill(egui::Color32::TRANSPARENT)
+}
+
 impl eframe::App for SinewApp {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         self.show(ui);
+    }
+
+    /// The panels' colour, which their frames no longer paint (see [`bare_panel_frame`]).
+    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
+        visuals.panel_fill.to_normalized_gamma_f32()
     }
 
     fn on_exit(&mut self) {

@@ -14,6 +14,7 @@
 //! Files: [`file_session`] (open, save, import, export, autosave, recovery) over
 //! [`project_file`], [`file_job`] (file work off the UI thread), [`file_kind`], [`path_entry`]
 //! and [`native_dialog`] (the dialogs), [`recent_files`], [`autosave`] and [`app_dirs`].
+//! [`thread_priority`]: the solvers' threads yield the cores to the UI.
 //! Physics stays in f64; f32 appears only in what is drawn.
 
 pub mod app;
@@ -42,6 +43,7 @@ pub mod scene;
 pub mod solver_jobs;
 pub mod solver_panel;
 pub mod solver_worker;
+pub mod thread_priority;
 pub mod timeline;
 pub mod worker;
 pub mod worker_thread;
@@ -65,6 +67,9 @@ pub const WINDOW_SIZE: [f32; 2] = [1280.0, 800.0];
 /// Opens the desktop app on the kick example and runs it until the window closes. `started` is
 /// when the process started (for the start-to-first-frame figure of `SINEW_FRAME_LOG=1`).
 pub fn run(started: Instant) -> Result<(), String> {
+    if let Err(e) = thread_priority::build_solver_pool() {
+        eprintln!("note: the solvers run at the UI's priority ({e})");
+    }
     let state = app::AppState::kick().map_err(|e| format!("cannot set up the kick example: {e}"))?;
     let options = eframe::NativeOptions {
         viewport: eframe::egui::ViewportBuilder::default()

@@ -201,9 +201,15 @@ fn vs_blit(@builtin(vertex_index) index: u32) -> BlitOut {{
     return out;
 }}
 
+// The sRGB curve without pow (a software rasterizer spends most of the blit in three pows a
+// pixel): above the linear toe, 1.055 c^(1/2.4) − 0.055 ≈ a·c^(1/2) + b·c^(1/4) + d·c^(1/8)
+// (Ian Taylor's fit: within 1.6e-3 of it on [0, 1], 0.4 of an 8-bit step), from three sqrts.
 fn to_srgb(c: vec3<f32>) -> vec3<f32> {{
     let lo = c * 12.92;
-    let hi = 1.055 * pow(max(c, vec3<f32>(0.0)), vec3<f32>(1.0 / 2.4)) - vec3<f32>(0.055);
+    let s1 = sqrt(max(c, vec3<f32>(0.0)));
+    let s2 = sqrt(s1);
+    let s3 = sqrt(s2);
+    let hi = 0.585122381 * s1 + 0.783140355 * s2 - 0.368262736 * s3;
     return select(hi, lo, c <= vec3<f32>(0.0031308));
 }}
 
@@ -245,6 +251,8 @@ pub struct ViewportResources {
     uniforms: wgpu::Buffer,
     uniform_bind_group: wgpu::BindGroup,
     sample_count: u32,
+    /// The offscreen image's size relative to the viewport's (see [`install`]).
+    resolution_scale: f32,
     targets: Option<Targets>,
 }
 
@@ -509,6 +517,7 @@ impl ViewportResources {
             uniforms,
             uniform_bind_group,
             sample_count,
+            resolution_scale: 1.0,
             targets: None,
         }
     }
@@ -598,7 +607,8 @@ impl ViewportResources {
         frame: &ViewportCallback,
     ) {
         let limit = device.limits().max_texture_dimension_2d.max(1);
-        let size = [frame.size_px[0].clamp(1, limit), frame.size_px[1].clamp(1, limit)];
+        let scaled = |px: u32| ((px as f32 * self.resolution_scale).round() as u32).clamp(1, limit);
+        let size = [scaled(frame.size_px[0]), scaled(frame.size_px[1])];
         self.ensure_targets(device, size);
         if frame.instances.len() > self.instance_capacity {
             self.instance_capacity = frame.instances.len().next_power_of_two();
@@ -653,7 +663,10 @@ impl ViewportResources {
 
 /// Puts the viewport's GPU resources into egui's callback resources, with 4× MSAA on a GPU that
 /// supports it and none on a software rasterizer (lavapipe, llvmpipe: there it would take the
-/// cores the solver needs); `SINEW_MSAA=1` or `SINEW_MSAA=4` overrides. Returns the sample count.
+/// cores the solver needs); `SINEW_MSAA=1` or `SINEW_MSAA=4` overrides. `SINEW_VIEWPORT_SCALE`
+/// (0.1 to 1, default 1) draws the scene at that fraction of the viewport's resolution and
+/// scales it up: a knob for slow software rasterizers (at 0.5 under lavapipe, a few ms a frame
+/// for a softer image). Returns the sample count.
 pub fn install(render_state: &egui_wgpu::RenderState) -> u32 {
     let software = render_state.adapter.get_info().device_type == wgpu::DeviceType::Cpu;
     let wanted = match std::env::var("SINEW_MSAA").ok().as_deref() {
@@ -674,7 +687,12 @@ pub fn install(render_state: &egui_wgpu::RenderState) -> u32 {
     } else {
         1
     };
-    let resources = ViewportResources::new(&render_state.device, render_state.target_format, samples);
+    let mut resources = ViewportResources::new(&render_state.device, render_state.target_format, samples);
+    resources.resolution_scale = std::env::var("SINEW_VIEWPORT_SCALE")
+        .ok()
+        .and_then(|v| v.parse::<f32>().ok())
+        .filter(|v| v.is_finite() && (0.1..=1.0).contains(v))
+        .unwrap_or(1.0);
     render_state.renderer.write().callback_resources.insert(resources);
     samples
 }

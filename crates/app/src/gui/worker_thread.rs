@@ -72,6 +72,7 @@ impl<E: StreamEvent> WorkerThread<E> {
         let thread = std::thread::Builder::new()
             .name(name.into())
             .spawn(move || {
+                super::thread_priority::lower_current_thread();
                 let last = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(&sink, thread_cancel)))
                     .unwrap_or_else(|_| E::failure(format!("the {what} stopped on an internal error")));
                 sink.send(last);
