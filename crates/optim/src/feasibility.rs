@@ -416,8 +416,11 @@ impl FeasibilityProblem {
     }
 
     /// [`Self::evaluate_samples`] that stops after the first sample whose K exceeds
-    /// `threshold` (N²·m²) and then returns `Ok(false)` (`out.samples` holds the samples up to
-    /// and including it); `Ok(true)` when every sample was evaluated and max K ≤ `threshold`.
+    /// `threshold` (N²·m²) and then returns `Ok(false)`; `Ok(true)` when every sample was
+    /// evaluated and max K ≤ `threshold`. With a finite threshold every sample's muscle-free
+    /// part of K is screened first (see [`Self::muscle_free_parts_below`]): when that rejects
+    /// the motion, `out.samples` is left empty; otherwise it holds the samples of the sequential
+    /// pass up to and including the first above the threshold.
     pub fn evaluate_samples_below(
         &self,
         motion: &SplineMotion,
@@ -431,6 +434,36 @@ impl FeasibilityProblem {
         // per sample; from a worker it is a join (`cargo bench --bench repair`: the first SQP
         // iteration at n_s = 52, 40 → 36 ms).
         rayon::scope(|_| self.evaluate_samples_below_in_pool(motion, ws, snapshots, threshold, out))
+    }
+
+    /// Whether at every sample the part of K that the muscles cannot change (the balance term
+    /// s², the torque-driven and unactuated DOFs' excess, the planted feet's drift: everything
+    /// but the QP's |τ_ext|² ≥ 0, from the dynamics alone) is ≤ `threshold`. It is a lower
+    /// bound of each Kᵢ that needs neither the fibre lengths of the samples before nor a QP, so
+    /// a motion it rejects is one the sequential pass would reject, at a small part of the cost.
+    /// The samples are visited from both ends inwards, where a sketch's keyframed poses (and a
+    /// too-long line-search step's worst balance) usually lie.
+    fn muscle_free_parts_below(&self, motion: &SplineMotion, ws: &mut SampleWorkspace, threshold: f64) -> bool {
+        let nd = self.dofs.len();
+        let n = self.n_samples;
+        let (mut mq, mut mqd, mut mqdd) = (vec![0.0; nd], vec![0.0; nd], vec![0.0; nd]);
+        let mut q = self.body.model.default_coordinates();
+        let mut qd = vec![0.0; q.len()];
+        let mut qdd = vec![0.0; q.len()];
+        for k in 0..n {
+            let i = if k % 2 == 0 { k / 2 } else { n - 1 - k / 2 };
+            let u = self.sample_u(i);
+            motion.evaluate(&self.basis, u, &mut mq, &mut mqd, &mut mqdd);
+            self.scatter(&mq, &mut q);
+            self.scatter(&mqd, &mut qd);
+            self.scatter(&mqdd, &mut qdd);
+            let planted = &self.planted[self.phase_index(u)];
+            prepare_dynamics(&self.body, ws, &q, &qd, &qdd, self.schedule.stance_at(u), planted);
+            if ws.terms.other > threshold {
+                return false;
+            }
+        }
+        true
     }
 
     fn evaluate_samples_below_in_pool(
@@ -449,8 +482,11 @@ impl FeasibilityProblem {
         let mut qd = vec![0.0; q.len()];
         let mut qdd = vec![0.0; q.len()];
         let dt = motion.t_f / (self.n_samples - 1) as f64;
-        ws.limits.reset();
         out.samples.clear();
+        if threshold.is_finite() && !self.muscle_free_parts_below(motion, ws, threshold) {
+            return Ok(false);
+        }
+        ws.limits.reset();
         out.planted_residuals.resize(self.n_samples, Vec::new());
         if gradients {
             out.bases.resize(self.n_samples, SampleBase::default());
