@@ -11,8 +11,8 @@
 //! normalized time u = t / t_f.
 //!
 //! **Planted feet.** The feasibility problem penalizes a supporting sole's vertices for leaving
-//! where the phase plants them, and without a `planted` entry it plants them where the motion
-//! has them at the phase start, dropped onto the floor. A captured foot at heel strike is
+//! where the phase plants them, and without a `planted` entry it plants each foot where the
+//! motion has it when its stance begins, dropped onto the floor. A captured foot at heel strike is
 //! pitched: its dropped vertices are a foreshortened footprint no flat foot can cover, which
 //! would leave K at hundreds of N²·m² whatever the repair does. So each contact (a run of frames
 //! with the foot down) is planted at a *flat* footprint: the sole turned from the default pose

@@ -221,8 +221,8 @@ impl Evaluation {
 
 impl FeasibilityProblem {
     /// Sets up the problem for motions shaped like `initial` (its DOF count and control points).
-    /// The feet planted in each support phase are where `initial` has them at the phase start,
-    /// dropped onto the floor. x's bounds: each DOF's control points within its coordinate
+    /// A foot is planted where `initial` has it at the start of its stance, dropped onto the
+    /// floor, for as long as its stance lasts (see [`Self::plant_feet`]). x's bounds: each DOF's control points within its coordinate
     /// range; t_f within `t_f_range`.
     pub fn new(
         body: BodySetup,
@@ -279,6 +279,12 @@ impl FeasibilityProblem {
         Ok(problem)
     }
 
+    /// Where each phase's supporting feet are planted: a foot is planted where `motion` has it
+    /// when it comes down (at the start of the first phase of its stance), dropped onto the
+    /// floor, and stays planted there while its stance lasts, across phase boundaries (left →
+    /// both → right keeps the left foot where it was). Planting it anew at every phase start
+    /// would ask the foot to be at two places at once at each boundary wherever the motion lets
+    /// it drift (a captured walk's 15 phases: every boundary infeasible by centimetres).
     fn plant_feet(&self, motion: &SplineMotion) -> Vec<PlantedFeet> {
         let model = &self.body.model;
         let mut kin = KinematicsData::new(model);
@@ -288,29 +294,35 @@ impl FeasibilityProblem {
             vec![0.0; self.dofs.len()],
         );
         let mut q = model.default_coordinates();
-        self.schedule
-            .phases
-            .iter()
-            .map(|phase| {
-                motion.evaluate(&self.basis, phase.start, &mut mq, &mut mqd, &mut mqdd);
-                self.scatter(&mq, &mut q);
-                update_kinematics(model, &mut kin, &q);
-                let drop = |s: usize| -> Vec<glam::DVec3> {
-                    let sole = &model.soles[s];
-                    sole.polygon
-                        .iter()
-                        .map(|v| {
-                            let p = kin.point(sole.body, *v);
-                            glam::DVec3::new(p.x, 0.0, p.z)
-                        })
-                        .collect()
-                };
-                PlantedFeet {
-                    left: drop(self.body.soles.0),
-                    right: drop(self.body.soles.1),
-                }
-            })
-            .collect()
+        let mut planted: Vec<PlantedFeet> = Vec::with_capacity(self.schedule.phases.len());
+        let mut previous = Stance::None;
+        for phase in &self.schedule.phases {
+            motion.evaluate(&self.basis, phase.start, &mut mq, &mut mqd, &mut mqdd);
+            self.scatter(&mq, &mut q);
+            update_kinematics(model, &mut kin, &q);
+            let drop = |s: usize| -> Vec<glam::DVec3> {
+                let sole = &model.soles[s];
+                sole.polygon
+                    .iter()
+                    .map(|v| {
+                        let p = kin.point(sole.body, *v);
+                        glam::DVec3::new(p.x, 0.0, p.z)
+                    })
+                    .collect()
+            };
+            let last = planted.last();
+            let left = match last {
+                Some(p) if previous.left() && phase.stance.left() => p.left.clone(),
+                _ => drop(self.body.soles.0),
+            };
+            let right = match last {
+                Some(p) if previous.right() && phase.stance.right() => p.right.clone(),
+                _ => drop(self.body.soles.1),
+            };
+            planted.push(PlantedFeet { left, right });
+            previous = phase.stance;
+        }
+        planted
     }
 
     /// Number of optimization variables.

@@ -124,9 +124,10 @@ pub fn gait_keyframes(model: &Model) -> Result<Vec<Keyframe>, String> {
 }
 
 /// Where each contact phase's feet are planted. The right foot never leaves the ground: it
-/// stays where the first keyframe has it in all three phases (planted where the spline has it
-/// at each phase start, as a project without `planted` would be, it would sit a few
-/// millimetres apart in each phase, and no continuous motion could meet all three). The left
+/// stays where the first keyframe has it in all three phases (planted anew where the spline has
+/// it at each phase start, it would sit a few millimetres apart in each phase, and no
+/// continuous motion could meet all three; a project without `planted` now keeps a continuing
+/// stance's footprint too, see `FeasibilityProblem::new`). The left
 /// foot is planted where the spline has it at each phase start, dropped onto the floor: flat
 /// where the first keyframe has it, and, after heel strike, where the swing has brought it.
 pub fn gait_planted(model: &Model) -> Result<Vec<PlantedFeet>, String> {
