@@ -44,10 +44,9 @@ use sinew_optim::motion::SplineMotion;
 use sinew_optim::objective::{BodyPoint, Objective};
 use sinew_optim::project::{Project, RunReport, base_dir};
 
-use super::at_rest_arg::AtRestArg;
 use super::muscle_edit_args::MuscleEditArgs;
 use super::optimize::build_objective;
-use super::project_overrides::{SolverOverrides, load_project};
+use super::project_overrides::{SolverArgs, SolverOverrides, load_project};
 
 /// Exit status of a run in which a repetition ends infeasible.
 pub const EXIT_INFEASIBLE: u8 = 2;
@@ -109,16 +108,6 @@ pub struct FatigueArgs {
     /// Also write the report here.
     #[arg(long)]
     pub report: Option<PathBuf>,
-    /// Number of samples n_s (overrides the project's solver.n_samples).
-    #[arg(long)]
-    pub samples: Option<usize>,
-    /// ε in N²·m² (overrides solver.epsilon).
-    #[arg(long)]
-    pub epsilon: Option<f64>,
-    /// How far (m) each coordinate of a planted sole vertex may drift from its planted place
-    /// before K counts the drift (overrides solver.planted_tolerance; default 0.002).
-    #[arg(long, value_name = "METRES")]
-    pub planted_tolerance: Option<f64>,
     /// SQP iteration limit of each repetition's optimization (default: solver.max_iterations;
     /// the repairs use solver.max_iterations).
     #[arg(long)]
@@ -132,10 +121,9 @@ pub struct FatigueArgs {
     /// still optimal).
     #[arg(long)]
     pub always_optimize: bool,
-    /// Which ends of the motion are at rest, every DOF's velocity zero there (overrides the
-    /// project's at_rest; the solvers keep it).
-    #[arg(long, value_enum)]
-    pub at_rest: Option<AtRestArg>,
+    /// Solver settings that override the project's.
+    #[command(flatten)]
+    pub solver: SolverArgs,
     /// Strength edits, added to the project's own.
     #[command(flatten)]
     pub edits: MuscleEditArgs,
@@ -213,11 +201,8 @@ pub fn run(args: FatigueArgs) -> Result<ExitCode, String> {
     }
     let repetitions = usize::try_from(args.repeat).map_err(|_| format!("--repeat: {} is too many", args.repeat))?;
     let overrides = SolverOverrides {
-        samples: args.samples,
-        epsilon: args.epsilon,
+        solver: args.solver,
         max_iterations: None,
-        at_rest: args.at_rest,
-        planted_tolerance: args.planted_tolerance,
     };
     let (project, model) = load_project(&args.project, &args.edits, overrides)?;
     let max_iterations = args.max_iterations.unwrap_or(project.solver.max_iterations);

@@ -45,9 +45,8 @@ use sinew_optim::repair::{RepairProgress, repair};
 use sinew_optim::sample::SampleWorkspace;
 use sinew_optim::spacetime::{OptimizeProgress, optimize_with_progress};
 
-use super::at_rest_arg::AtRestArg;
 use super::muscle_edit_args::MuscleEditArgs;
-use super::project_overrides::{SolverOverrides, load_project};
+use super::project_overrides::{SolverArgs, SolverOverrides, load_project};
 
 /// Exit status of an optimization that ends infeasible.
 pub const EXIT_INFEASIBLE: u8 = 2;
@@ -69,16 +68,6 @@ pub struct OptimizeArgs {
     /// Also write the report alone (JSON) here.
     #[arg(long)]
     pub report: Option<PathBuf>,
-    /// Number of samples n_s (overrides the project's solver.n_samples).
-    #[arg(long)]
-    pub samples: Option<usize>,
-    /// ε in N²·m²: every Kᵢ must stay ≤ ε (overrides solver.epsilon).
-    #[arg(long)]
-    pub epsilon: Option<f64>,
-    /// How far (m) each coordinate of a planted sole vertex may drift from its planted place
-    /// before K counts the drift (overrides solver.planted_tolerance; default 0.002).
-    #[arg(long, value_name = "METRES")]
-    pub planted_tolerance: Option<f64>,
     /// SQP iteration limit of the optimization (default: solver.max_iterations; the repair
     /// before it, when needed, always uses solver.max_iterations).
     #[arg(long)]
@@ -87,10 +76,9 @@ pub struct OptimizeArgs {
     /// closeness`.
     #[arg(long)]
     pub weights: Option<String>,
-    /// Which ends of the motion are at rest, every DOF's velocity zero there (overrides the
-    /// project's at_rest; the solvers keep it).
-    #[arg(long, value_enum)]
-    pub at_rest: Option<AtRestArg>,
+    /// Solver settings that override the project's.
+    #[command(flatten)]
+    pub solver: SolverArgs,
     /// Strength edits, added to the project's own.
     #[command(flatten)]
     pub edits: MuscleEditArgs,
@@ -215,11 +203,8 @@ fn show(progress: &Option<ProgressBar>, line: String) {
 pub fn run(args: OptimizeArgs) -> Result<ExitCode, String> {
     let start = Instant::now();
     let overrides = SolverOverrides {
-        samples: args.samples,
-        epsilon: args.epsilon,
+        solver: args.solver,
         max_iterations: None,
-        at_rest: args.at_rest,
-        planted_tolerance: args.planted_tolerance,
     };
     let (project, model) = load_project(&args.project, &args.edits, overrides)?;
     let max_iterations = args.max_iterations.unwrap_or(project.solver.max_iterations);

@@ -3,25 +3,41 @@
 
 use std::path::Path;
 
+use clap::Args;
+
 use sinew_core::Model;
 use sinew_optim::project::Project;
 
 use super::at_rest_arg::AtRestArg;
 use super::muscle_edit_args::MuscleEditArgs;
 
+/// The solver options `repair`, `optimize` and `fatigue` share (each overrides the project's own
+/// setting); each command adds its own `--max-iterations`, which it applies differently.
+#[derive(Args, Clone, Copy, Debug, Default)]
+pub struct SolverArgs {
+    /// Number of samples n_s (overrides the project's solver.n_samples).
+    #[arg(long)]
+    pub samples: Option<usize>,
+    /// ε in N²·m²: the largest Kᵢ accepted as feasible (overrides solver.epsilon).
+    #[arg(long)]
+    pub epsilon: Option<f64>,
+    /// How far (m) each coordinate of a planted sole vertex may drift from its planted place
+    /// before K counts the drift (overrides solver.planted_tolerance; default 0.002).
+    #[arg(long, value_name = "METRES")]
+    pub planted_tolerance: Option<f64>,
+    /// Which ends of the motion are at rest, every DOF's velocity zero there (overrides the
+    /// project's at_rest; the solvers keep it).
+    #[arg(long, value_enum)]
+    pub at_rest: Option<AtRestArg>,
+}
+
 /// Solver settings given on the command line (each overrides the project's own).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct SolverOverrides {
-    /// `--samples`: solver.n_samples.
-    pub samples: Option<usize>,
-    /// `--epsilon`: solver.epsilon.
-    pub epsilon: Option<f64>,
+    /// The shared options.
+    pub solver: SolverArgs,
     /// `--max-iterations`, stored as solver.max_iterations.
     pub max_iterations: Option<u64>,
-    /// `--at-rest`: the project's at_rest.
-    pub at_rest: Option<AtRestArg>,
-    /// `--planted-tolerance`: solver.planted_tolerance.
-    pub planted_tolerance: Option<f64>,
 }
 
 /// Loads `path` with its model, adds `edits` and applies `overrides`; a bad override is
@@ -35,19 +51,20 @@ pub fn load_project(
     for note in edits.apply(&mut project, &model)? {
         eprintln!("{note}");
     }
-    if let Some(n) = overrides.samples {
+    let solver = overrides.solver;
+    if let Some(n) = solver.samples {
         project.solver.n_samples = n;
     }
-    if let Some(e) = overrides.epsilon {
+    if let Some(e) = solver.epsilon {
         project.solver.epsilon = e;
     }
     if let Some(n) = overrides.max_iterations {
         project.solver.max_iterations = n;
     }
-    if let Some(t) = overrides.planted_tolerance {
+    if let Some(t) = solver.planted_tolerance {
         project.solver.planted_tolerance = t;
     }
-    if let Some(rest) = overrides.at_rest {
+    if let Some(rest) = solver.at_rest {
         project.at_rest = rest.conditions();
     }
     if let Err((field, message)) = project.check() {

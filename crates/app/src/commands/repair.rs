@@ -16,9 +16,8 @@ use sinew_core::atomic_write::write_atomic;
 use sinew_optim::project::{RunReport, base_dir};
 use sinew_optim::repair::{RepairProgress, repair};
 
-use super::at_rest_arg::AtRestArg;
 use super::muscle_edit_args::MuscleEditArgs;
-use super::project_overrides::{SolverOverrides, load_project};
+use super::project_overrides::{SolverArgs, SolverOverrides, load_project};
 
 /// Exit status of a repair that ends infeasible.
 pub const EXIT_INFEASIBLE: u8 = 2;
@@ -34,23 +33,12 @@ pub struct RepairArgs {
     /// Also write the report alone (JSON) here.
     #[arg(long)]
     pub report: Option<PathBuf>,
-    /// Number of samples n_s (overrides the project's solver.n_samples).
-    #[arg(long)]
-    pub samples: Option<usize>,
-    /// ε in N²·m², the largest max K accepted as feasible (overrides solver.epsilon).
-    #[arg(long)]
-    pub epsilon: Option<f64>,
-    /// How far (m) each coordinate of a planted sole vertex may drift from its planted place
-    /// before K counts the drift (overrides solver.planted_tolerance; default 0.002).
-    #[arg(long, value_name = "METRES")]
-    pub planted_tolerance: Option<f64>,
     /// SQP iteration limit (overrides solver.max_iterations).
     #[arg(long)]
     pub max_iterations: Option<u64>,
-    /// Which ends of the motion are at rest, every DOF's velocity zero there (overrides the
-    /// project's at_rest; the solvers keep it).
-    #[arg(long, value_enum)]
-    pub at_rest: Option<AtRestArg>,
+    /// Solver settings that override the project's.
+    #[command(flatten)]
+    pub solver: SolverArgs,
     /// Strength edits, added to the project's own.
     #[command(flatten)]
     pub edits: MuscleEditArgs,
@@ -59,11 +47,8 @@ pub struct RepairArgs {
 /// Runs the repair: `Ok(0)` when feasible, `Ok(2)` when infeasible (both files written).
 pub fn run(args: RepairArgs) -> Result<ExitCode, String> {
     let overrides = SolverOverrides {
-        samples: args.samples,
-        epsilon: args.epsilon,
+        solver: args.solver,
         max_iterations: args.max_iterations,
-        at_rest: args.at_rest,
-        planted_tolerance: args.planted_tolerance,
     };
     let (project, model) = load_project(&args.project, &args.edits, overrides)?;
     let (problem, motion) = project.to_problem(model)?;
