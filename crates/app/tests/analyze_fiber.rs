@@ -5,33 +5,16 @@
 //! Rows where OpenSim clamps a fibre at its minimum length (cos α ≤ 0.1 or l_m/l_opt ≤ 0.01,
 //! OpenSim's Thelen minimum) are left out of the comparison; this file has none.
 
+mod common;
+use common::{scratch, sinew_ok as sinew};
+
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use sinew_core::storage::Storage;
 
-fn sinew(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_sinew"))
-        .args(args)
-        .output()
-        .expect("run sinew");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
 fn data(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data").join(rel)
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 fn csv(rel: &str) -> (Vec<String>, Vec<Vec<String>>) {

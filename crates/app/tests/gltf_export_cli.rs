@@ -1,8 +1,10 @@
 //! `sinew export` to glTF end to end: the kick as `.glb` and `.gltf`, read back with the glTF
 //! importer, every body's world pose against the kinematics of the sampled motion.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
+use common::{scratch, sinew_code as sinew};
+
+use std::path::Path;
 
 use glam::DQuat;
 use sinew_core::gltf_import::{GltfImportOptions, read_gltf};
@@ -11,22 +13,6 @@ use sinew_optim::motion_io::sample_coordinates;
 use sinew_optim::project::Project;
 
 const KICK: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/motions/kick.sinew.json");
-
-/// Runs sinew: (exit code, stderr).
-fn sinew(args: &[&str]) -> (Option<i32>, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_sinew"))
-        .args(args)
-        .output()
-        .expect("run sinew");
-    (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned())
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch dir");
-    dir
-}
 
 #[test]
 fn kick_exports_to_gltf_and_glb_and_reads_back() {

@@ -2,38 +2,17 @@
 //! OpenSim's q, u, u̇ and foot loads (every generalized force within 0.01), and from the raw IK
 //! motion and ground reactions with the default 6 Hz filtering; plus bad input and `--help`.
 
+mod common;
+use common::{s, scratch, sinew_ok as sinew};
+
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use sinew_core::model::MotionType;
 use sinew_core::osim::load_osim;
 use sinew_core::storage::Storage;
 
-fn sinew(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_sinew"))
-        .args(args)
-        .output()
-        .expect("run sinew");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
 fn data(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data").join(rel)
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 struct Csv {

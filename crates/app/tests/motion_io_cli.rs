@@ -2,8 +2,10 @@
 //! values exact, degrees, the OpenSim walk imported and accepted by `sinew repair`, bad input as
 //! one-line errors.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
+use common::{s, scratch, sinew};
+
+use std::path::Path;
 
 use sinew_core::coordinate_table::{AngleUnits, coordinates_from_storage};
 use sinew_core::default_model::default_model;
@@ -18,30 +20,6 @@ const WALK: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/../../tests/data/opensim/subject01_walk1_ik.mot"
 );
-
-/// Runs sinew: (exit code, stdout, stderr).
-fn sinew(args: &[&str]) -> (Option<i32>, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_sinew"))
-        .args(args)
-        .output()
-        .expect("run sinew");
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 /// Asserts a failure with exactly one line on stderr, starting `error:` and containing `want`.
 fn assert_one_line_error(args: &[&str], want: &str) {

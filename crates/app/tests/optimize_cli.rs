@@ -3,8 +3,10 @@
 //! project); closeness to the keyframes, then effort, from an already feasible project do not
 //! increase their objectives and run no repair; bad objectives are one-line errors.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
+use common::{read_json, s, scratch, sinew};
+
+use std::path::Path;
 
 use serde_json::Value;
 use sinew_optim::feasibility::Evaluation;
@@ -13,34 +15,6 @@ use sinew_optim::project::Project;
 use sinew_optim::sample::SampleWorkspace;
 
 const KICK: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/motions/kick.sinew.json");
-
-/// Runs sinew: (exit code, stdout, stderr).
-fn sinew(args: &[&str]) -> (Option<i32>, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_sinew"))
-        .args(args)
-        .output()
-        .expect("run sinew");
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn read_json(p: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
-}
 
 fn f(r: &Value, key: &str) -> f64 {
     r[key].as_f64().unwrap_or_else(|| panic!("{key} is not a number: {r}"))

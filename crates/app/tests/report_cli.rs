@@ -4,8 +4,11 @@
 //! library computes; a fatigue report written here draws fatigue.png; bad input is a clear
 //! error, no panic, and writes nothing.
 
+mod common;
+use common::{s, scratch, sinew_code as sinew};
+
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use sinew_core::gltf_import::{GltfImportOptions, read_gltf};
@@ -25,26 +28,6 @@ const PHASE_0: [u8; 3] = [44, 160, 44];
 const MEMBER_0: [u8; 3] = [44, 160, 44];
 const MEMBER_1: [u8; 3] = [148, 103, 189];
 const BLACK: [u8; 3] = [0, 0, 0];
-
-/// Runs sinew: (exit code, stderr).
-fn sinew(args: &[&str]) -> (Option<i32>, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_sinew"))
-        .args(args)
-        .output()
-        .expect("run sinew");
-    (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned())
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch dir");
-    dir
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
-}
 
 /// A decoded 8-bit RGB image.
 struct Image {

@@ -4,8 +4,10 @@
 //! reasons; unknown clips, mapping files and misplaced options as one-line errors. Fixtures:
 //! `tests/data/motions/` (origins in `tests/data/motions/README.md`).
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
+use common::{s, scratch, sinew};
+
+use std::path::Path;
 
 use sinew_optim::motion_io::sample_coordinates;
 use sinew_optim::project::Project;
@@ -14,30 +16,6 @@ const KICK: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/motions/ki
 
 fn fixture(rel: &str) -> String {
     format!("{}/../../tests/data/motions/{rel}", env!("CARGO_MANIFEST_DIR"))
-}
-
-/// Runs sinew: (exit code, stdout, stderr).
-fn sinew(args: &[&str]) -> (Option<i32>, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_sinew"))
-        .args(args)
-        .output()
-        .expect("run sinew");
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 /// Asserts a failure whose last stderr line is the `error:` line containing every `want`; notes
