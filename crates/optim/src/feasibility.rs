@@ -222,8 +222,8 @@ impl Evaluation {
 impl FeasibilityProblem {
     /// Sets up the problem for motions shaped like `initial` (its DOF count and control points).
     /// A foot is planted where `initial` has it at the start of its stance, dropped onto the
-    /// floor, for as long as its stance lasts (see [`Self::plant_feet`]). x's bounds: each DOF's control points within its coordinate
-    /// range; t_f within `t_f_range`.
+    /// floor, for as long as its stance lasts, across phase boundaries. x's bounds: each DOF's
+    /// control points within its coordinate range; t_f within `t_f_range`.
     pub fn new(
         body: BodySetup,
         dofs: Vec<usize>,
