@@ -6,29 +6,12 @@
 //! OpenSim's Thelen minimum) are left out of the comparison; this file has none.
 
 mod common;
-use common::{scratch, sinew_ok as sinew};
+use common::{csv, data, scratch, sinew_ok as sinew};
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use sinew_core::storage::Storage;
-
-fn data(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data").join(rel)
-}
-
-fn csv(rel: &str) -> (Vec<String>, Vec<Vec<String>>) {
-    let text = std::fs::read_to_string(data(rel)).unwrap();
-    let mut lines = text.lines();
-    let header = lines.next().unwrap().split(',').map(str::to_string).collect();
-    (
-        header,
-        lines
-            .filter(|l| !l.is_empty())
-            .map(|l| l.split(',').map(str::to_string).collect())
-            .collect(),
-    )
-}
 
 /// The reference poses as a motion file (radians), frame i at t = 0.01 i.
 fn poses_mot(dir: &Path) -> PathBuf {

@@ -2,28 +2,11 @@
 //! against OpenSim's figures, `--help` everywhere, and clear one-line errors on bad input.
 
 mod common;
-use common::{scratch, sinew_ok as sinew};
+use common::{csv, data, scratch, sinew_ok as sinew};
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use sinew_core::storage::Storage;
-
-fn data(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data").join(rel)
-}
-
-fn csv(rel: &str) -> (Vec<String>, Vec<Vec<String>>) {
-    let text = std::fs::read_to_string(data(rel)).unwrap();
-    let mut lines = text.lines();
-    let header = lines.next().unwrap().split(',').map(str::to_string).collect();
-    (
-        header,
-        lines
-            .filter(|l| !l.is_empty())
-            .map(|l| l.split(',').map(str::to_string).collect())
-            .collect(),
-    )
-}
 
 #[test]
 fn every_command_has_help() {

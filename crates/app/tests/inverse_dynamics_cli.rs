@@ -3,17 +3,13 @@
 //! motion and ground reactions with the default 6 Hz filtering; plus bad input and `--help`.
 
 mod common;
-use common::{s, scratch, sinew_ok as sinew};
+use common::{data, s, scratch, sinew_ok as sinew};
 
 use std::path::{Path, PathBuf};
 
 use sinew_core::model::MotionType;
 use sinew_core::osim::load_osim;
 use sinew_core::storage::Storage;
-
-fn data(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data").join(rel)
-}
 
 struct Csv {
     header: Vec<String>,

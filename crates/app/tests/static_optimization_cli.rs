@@ -5,7 +5,7 @@
 //! ground reactions; bad input and `--help`.
 
 mod common;
-use common::{s, scratch, sinew_ok as sinew};
+use common::{data, s, scratch, sinew_ok as sinew};
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -14,10 +14,6 @@ use sinew_core::Model;
 use sinew_core::model::MotionType;
 use sinew_core::osim::load_osim;
 use sinew_core::storage::Storage;
-
-fn data(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data").join(rel)
-}
 
 fn model_path() -> PathBuf {
     data("opensim/subject01_simbody_adjusted.osim")

@@ -1,6 +1,6 @@
 //! What the command-line tests share: running the `sinew` binary, a fresh scratch directory per
-//! test, paths as `&str` for arguments, and reading a JSON report. Each test binary uses only
-//! some of it.
+//! test, paths as `&str` for arguments, the `tests/data` fixtures (and their CSV tables), and
+//! reading a JSON report. Each test binary uses only some of it.
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
@@ -42,6 +42,30 @@ pub fn scratch(name: &str) -> PathBuf {
 /// A path as a command-line argument.
 pub fn s(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")
+}
+
+/// A file of the repository's `tests/data` (the fixtures with their origins and licences).
+pub fn data(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data").join(rel)
+}
+
+/// A comma-separated fixture under `tests/data`: its header and its non-empty rows.
+pub fn csv(rel: &str) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(data(rel)).expect("read the CSV fixture");
+    let mut lines = text.lines();
+    let header = lines
+        .next()
+        .expect("a header line")
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    (
+        header,
+        lines
+            .filter(|l| !l.is_empty())
+            .map(|l| l.split(',').map(str::to_string).collect())
+            .collect(),
+    )
 }
 
 /// A JSON file's contents.
