@@ -12,10 +12,10 @@
 //! freedom) and updated in place for each sample; nothing is allocated per solve.
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
+use clarabel::solver::{DefaultSettings, DefaultSettingsBuilder, DefaultSolver, SolverStatus, SupportedConeT};
 use rayon::prelude::*;
+
+use crate::in_place_qp::solve_in_place;
 
 /// Which muscle crosses which degree of freedom: `pattern[d]` lists the muscles with a moment
 /// arm about DOF d.
@@ -282,20 +282,16 @@ impl ForceSharing {
         for m in 0..n {
             self.b[nd + m] = -f_min[m] / f0[m];
         }
-        let solver = match self.solver.as_mut() {
-            Some(s) => {
-                s.update_A(&self.a.matrix.nzval)
-                    .map_err(|e| ShareError::Solver(e.to_string()))?;
-                s.update_b(&self.b).map_err(|e| ShareError::Solver(e.to_string()))?;
-                s
-            }
-            None => {
-                let s = DefaultSolver::new(&self.p, &self.q, &self.a.matrix, &self.b, &self.cones, settings())
-                    .map_err(|e| ShareError::Solver(e.to_string()))?;
-                self.solver.insert(s)
-            }
-        };
-        solver.solve();
+        let solver = solve_in_place(
+            &mut self.solver,
+            &self.p,
+            &self.q,
+            &self.a.matrix,
+            &self.b,
+            &self.cones,
+            settings,
+        )
+        .map_err(ShareError::Solver)?;
         if let Some(e) = status_error(solver.solution.status) {
             return Err(e);
         }
@@ -398,20 +394,16 @@ impl FeasibilityBlock {
             self.b[nd + i] = -f_min[m] / f0[m];
             self.b[nd + n + i] = f_max[m] / f0[m];
         }
-        let solver = match self.solver.as_mut() {
-            Some(s) => {
-                s.update_A(&self.a.matrix.nzval)
-                    .map_err(|e| ShareError::Solver(e.to_string()))?;
-                s.update_b(&self.b).map_err(|e| ShareError::Solver(e.to_string()))?;
-                s
-            }
-            None => {
-                let s = DefaultSolver::new(&self.p, &self.q, &self.a.matrix, &self.b, &self.cones, settings())
-                    .map_err(|e| ShareError::Solver(e.to_string()))?;
-                self.solver.insert(s)
-            }
-        };
-        solver.solve();
+        let solver = solve_in_place(
+            &mut self.solver,
+            &self.p,
+            &self.q,
+            &self.a.matrix,
+            &self.b,
+            &self.cones,
+            settings,
+        )
+        .map_err(ShareError::Solver)?;
         match status_error(solver.solution.status) {
             Some(e) => Err(e),
             None => Ok(()),

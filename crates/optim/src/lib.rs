@@ -10,6 +10,7 @@ pub mod fatigue_retarget;
 pub mod feasibility;
 pub mod force_sharing;
 pub mod gait;
+pub mod in_place_qp;
 pub mod keyframe_fit;
 pub mod kick;
 pub mod motion;

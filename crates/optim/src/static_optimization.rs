@@ -32,15 +32,14 @@
 //!   solution, and their own cost Σ s² is reported apart from the muscles' objective.
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
+use clarabel::solver::{DefaultSettings, DefaultSettingsBuilder, DefaultSolver, SolverStatus, SupportedConeT};
 use glam::DVec3;
 use rayon::prelude::*;
 use sinew_dynamics::{DynamicsData, MultibodyModel};
 
 use crate::force_sharing::Components;
 pub use crate::force_sharing::CrossingPattern;
+use crate::in_place_qp::solve_in_place;
 
 /// Why static optimization could not be set up or run.
 #[derive(Clone, Debug, PartialEq)]
@@ -228,19 +227,15 @@ impl Stage {
             }
             self.b[k] = tau[d];
         }
-        let solver = match self.solver.as_mut() {
-            Some(s) => {
-                s.update_A(&self.a.nzval).map_err(|e| e.to_string())?;
-                s.update_b(&self.b).map_err(|e| e.to_string())?;
-                s
-            }
-            None => {
-                let s = DefaultSolver::new(&self.p, &self.q, &self.a, &self.b, &self.cones, settings())
-                    .map_err(|e| e.to_string())?;
-                self.solver.insert(s)
-            }
-        };
-        solver.solve();
+        let solver = solve_in_place(
+            &mut self.solver,
+            &self.p,
+            &self.q,
+            &self.a,
+            &self.b,
+            &self.cones,
+            settings,
+        )?;
         Ok(solver.solution.status)
     }
 
