@@ -2,10 +2,17 @@
 //! muscles, the 17 DOFs they cross, 3 independent blocks), at the 5 frames of the OpenSim
 //! reference: moment arms from Sinew's geometry at the IK motion's pose, torques from the
 //! reference. Cycles over the frames, so every iteration is a fresh update in place.
+//!
+//! Beside it, the anchor the issue names ("a plain Clarabel solve of this size"): the same
+//! frame's QP, `min Σ a² s.t. R F0 a = τ, 0.01 ≤ a ≤ 1` (Sinew's default bounds) over every muscle and crossed DOF at once,
+//! set up and solved by a fresh Clarabel solver with its default settings, so that Sinew's
+//! figure can be read against it in the same minutes (this machine's speed drifts by up to 2×).
 
 use std::hint::black_box;
 use std::path::Path;
 
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use criterion::{Criterion, criterion_group, criterion_main};
 use sinew_core::coordinate_table::{AngleUnits, coordinates_from_storage};
 use sinew_core::osim::load_osim;
@@ -17,7 +24,11 @@ fn data(rel: &str) -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data").join(rel)
 }
 
-fn bench_so(c: &mut Criterion) {
+/// The reference frames: which muscles cross each coordinate, F0, and per frame the torques and
+/// the moment arms (per coordinate, in that coordinate's muscle order).
+type Frames = (Vec<Vec<usize>>, Vec<f64>, Vec<(Vec<f64>, Vec<Vec<f64>>)>);
+
+fn subject01_frames() -> Frames {
     let model = load_osim(&data("opensim/subject01_simbody_adjusted.osim")).expect("model loads");
     let plan = GeometryPlan::new(&model).expect("plan");
     let nc = model.coordinates.len();
@@ -36,10 +47,6 @@ fn bench_so(c: &mut Criterion) {
             }
         }
     }
-    let pattern = CrossingPattern {
-        n_muscles: model.muscles.len(),
-        muscles_of_dof: muscles_of_dof.clone(),
-    };
     let f0: Vec<f64> = model.muscles.iter().map(|m| m.max_isometric_force).collect();
 
     // Torques per reference frame.
@@ -75,7 +82,16 @@ fn bench_so(c: &mut Criterion) {
             (tau.clone(), arms)
         })
         .collect();
+    (muscles_of_dof, f0, inputs)
+}
 
+fn bench_so(c: &mut Criterion) {
+    let (muscles_of_dof, f0, inputs) = subject01_frames();
+    let n_muscles = f0.len();
+    let pattern = CrossingPattern {
+        n_muscles,
+        muscles_of_dof,
+    };
     let mut so = StaticOptimization::new(pattern, &f0, SoOptions::default()).expect("set up");
     let blocks: Vec<String> = so.blocks().map(|(m, d)| format!("{}×{}", m.len(), d.len())).collect();
     let n_dofs: usize = so.blocks().map(|(_, d)| d.len()).sum();
@@ -85,8 +101,7 @@ fn bench_so(c: &mut Criterion) {
         eprintln!("Clarabel iterations per block: {:?}", so.iterations());
     }
     let name = format!(
-        "static optimization per frame ({} muscles, {n_dofs} DOFs, blocks muscles×DOFs {})",
-        model.muscles.len(),
+        "static optimization per frame ({n_muscles} muscles, {n_dofs} DOFs, blocks muscles×DOFs {})",
         blocks.join(" ")
     );
     let mut k = 0;
@@ -100,5 +115,83 @@ fn bench_so(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_so);
+/// The anchor: one frame's SO as a single Clarabel QP in the activations, built from scratch.
+fn plain_clarabel_so(muscles_of_dof: &[Vec<usize>], f0: &[f64], tau: &[f64], arms: &[Vec<f64>]) -> f64 {
+    let n = f0.len();
+    let rows: Vec<usize> = (0..muscles_of_dof.len())
+        .filter(|&c| !muscles_of_dof[c].is_empty())
+        .collect();
+    let nd = rows.len();
+    // A = [R F0 (DOF rows); −I (a ≥ 0); +I (a ≤ 1)], column by column.
+    let mut entries: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
+    for (r, &c) in rows.iter().enumerate() {
+        for (&m, &arm) in muscles_of_dof[c].iter().zip(&arms[c]) {
+            entries[m].push((r, arm * f0[m]));
+        }
+    }
+    let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
+    for (m, col) in entries.iter_mut().enumerate() {
+        col.sort_by_key(|e| e.0);
+        for &(r, v) in col.iter() {
+            rowval.push(r);
+            nzval.push(v);
+        }
+        rowval.extend([nd + m, nd + n + m]);
+        nzval.extend([-1.0, 1.0]);
+        colptr.push(rowval.len());
+    }
+    let a = CscMatrix::new(nd + 2 * n, n, colptr, rowval, nzval);
+    let p = CscMatrix::new(n, n, (0..=n).collect(), (0..n).collect(), vec![2.0; n]);
+    let mut b: Vec<f64> = rows.iter().map(|&c| tau[c]).collect();
+    b.extend(std::iter::repeat_n(-SoOptions::default().activation_min, n));
+    b.extend(std::iter::repeat_n(SoOptions::default().activation_max, n));
+    let cones = [SupportedConeT::ZeroConeT(nd), SupportedConeT::NonnegativeConeT(2 * n)];
+    let settings = DefaultSettings {
+        verbose: false,
+        ..Default::default()
+    };
+    let mut solver = DefaultSolver::new(&p, &vec![0.0; n], &a, &b, &cones, settings).expect("a valid QP");
+    solver.solve();
+    assert!(
+        matches!(
+            solver.solution.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        ),
+        "{:?}",
+        solver.solution.status
+    );
+    solver.solution.obj_val
+}
+
+fn bench_plain_clarabel(c: &mut Criterion) {
+    let (muscles_of_dof, f0, inputs) = subject01_frames();
+    // The anchor solves Sinew's problem: the same optimum at every frame.
+    let pattern = CrossingPattern {
+        n_muscles: f0.len(),
+        muscles_of_dof: muscles_of_dof.clone(),
+    };
+    let mut so = StaticOptimization::new(pattern, &f0, SoOptions::default()).expect("set up");
+    for (tau, arms) in &inputs {
+        let sinew = so.solve(tau, arms).expect("solves").objective;
+        let plain = plain_clarabel_so(&muscles_of_dof, &f0, tau, arms);
+        assert!(
+            (sinew - plain).abs() <= 1e-6 * plain.abs(),
+            "the anchor's optimum {plain} is not Sinew's {sinew}"
+        );
+    }
+    let mut k = 0;
+    let name = format!(
+        "anchor: plain Clarabel SO per frame ({} muscles, one QP, set up each frame)",
+        f0.len()
+    );
+    c.bench_function(&name, |b| {
+        b.iter(|| {
+            let (tau, arms) = &inputs[k % inputs.len()];
+            k += 1;
+            black_box(plain_clarabel_so(&muscles_of_dof, &f0, black_box(tau), black_box(arms)))
+        })
+    });
+}
+
+criterion_group!(benches, bench_so, bench_plain_clarabel);
 criterion_main!(benches);
