@@ -98,7 +98,11 @@ fn bench_so(c: &mut Criterion) {
     for (tau, arms) in &inputs {
         let s = so.solve(tau, arms).expect("solves");
         assert!(s.is_solved(), "{:?}", s.status);
-        eprintln!("Clarabel iterations per block: {:?}", so.iterations());
+        eprintln!(
+            "Clarabel iterations per block: {:?} (blocks solved again with refinement: {})",
+            so.iterations(),
+            so.refined_blocks()
+        );
     }
     let name = format!(
         "static optimization per frame ({n_muscles} muscles, {n_dofs} DOFs, blocks muscles×DOFs {})",

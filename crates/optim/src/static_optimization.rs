@@ -32,7 +32,9 @@
 //!   solution, and their own cost Σ s² is reported apart from the muscles' objective.
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettings, DefaultSettingsBuilder, DefaultSolver, SolverStatus, SupportedConeT};
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
 use glam::DVec3;
 use rayon::prelude::*;
 use sinew_dynamics::{DynamicsData, MultibodyModel};
@@ -118,18 +120,27 @@ impl SoFrame {
     }
 }
 
-fn settings() -> DefaultSettings<f64> {
-    // Iterative refinement is needed: without it the trunk block stalls (InsufficientProgress)
-    // on real walking frames. Two refinement steps (Clarabel's default is up to ten) and gap
-    // tolerances of 1e-8 (were 1e-9): 427 → 352 µs per frame (`cargo bench --bench
-    // static_optimization`), with the reference frames' figures against OpenSim unchanged
-    // (objective −0.0119 %, |ΔF| ≤ 1.465 N; |R F − τ| 1.6e-12). Refinement stops once the KKT
-    // residual is 1e-10 (absolute or relative; Clarabel's defaults 1e-12 and 1e-13 made it take
-    // both steps at every iteration): 216 → 189 µs, the same figures against OpenSim.
+/// Clarabel's settings, `refined` or not. Two gap tolerances of 1e-8 (were 1e-9): 427 → 352 µs
+/// per frame (`cargo bench --bench static_optimization`), with the reference frames' figures
+/// against OpenSim unchanged (objective −0.0119 %, |ΔF| ≤ 1.465 N). Looser ones (1e-7, feasibility
+/// 1e-8) save an iteration but miss the small tests' 1e-9 checks.
+///
+/// A frame is solved first without iterative refinement: each KKT solve is then one
+/// back-substitution instead of up to three with two products by the KKT matrix, and the 43×7 leg
+/// blocks take 10–12 iterations either way (27 % fewer µs per frame, same minutes: 231 → 188 and
+/// 273 → 175 µs). Clarabel checks its stopping criteria on the unregularized data, so a frame it
+/// reports `Solved` meets the same tolerances (the reference frames: the same figures against
+/// OpenSim, |R F − τ| 5e-11 instead of 8e-13; subject01's 211 frames: forces within 0.036 N of
+/// the refined ones). Any other outcome but a proven infeasibility (an earlier version saw the
+/// trunk block stall, `InsufficientProgress`, without refinement) is solved again with
+/// refinement — up to two steps, stopping once the KKT residual is 1e-10 (Clarabel's defaults
+/// 1e-12 and 1e-13 made it take both steps at every iteration).
+fn settings(refined: bool) -> DefaultSettings<f64> {
     DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
+        .iterative_refinement_enable(refined)
         .iterative_refinement_max_iter(2)
         .iterative_refinement_reltol(1e-10)
         .iterative_refinement_abstol(1e-10)
@@ -153,6 +164,10 @@ struct Stage {
     q: Vec<f64>,
     cones: Vec<SupportedConeT<f64>>,
     solver: Option<DefaultSolver<f64>>,
+    /// Whether the last solve was done again with iterative refinement.
+    refined: bool,
+    /// The iterations of the unrefined pass then.
+    unrefined_iterations: u32,
 }
 
 impl Stage {
@@ -213,6 +228,8 @@ impl Stage {
                 SupportedConeT::NonnegativeConeT(n_bounds),
             ],
             solver: None,
+            refined: false,
+            unrefined_iterations: 0,
         }
     }
 
@@ -234,17 +251,30 @@ impl Stage {
             &self.a,
             &self.b,
             &self.cones,
-            settings,
+            || settings(false),
         )?;
-        Ok(solver.solution.status)
+        self.refined = false;
+        let status = solver.solution.status;
+        if matches!(status, SolverStatus::Solved | SolverStatus::PrimalInfeasible) {
+            return Ok(status);
+        }
+        // Rare (see `settings`): the same data again, with iterative refinement.
+        self.refined = true;
+        self.unrefined_iterations = solver.info.iterations;
+        solver.update_settings(settings(true)).map_err(|e| e.to_string())?;
+        solver.solve();
+        let status = solver.solution.status;
+        solver.update_settings(settings(false)).map_err(|e| e.to_string())?;
+        Ok(status)
     }
 
     fn x(&self) -> &[f64] {
         self.solver.as_ref().map_or(&[], |s| &s.solution.x)
     }
 
+    /// Clarabel's iterations at the last solve, both passes of a refined one together.
     fn iterations(&self) -> u32 {
-        self.solver.as_ref().map_or(0, |s| s.info.iterations)
+        self.solver.as_ref().map_or(0, |s| s.info.iterations) + if self.refined { self.unrefined_iterations } else { 0 }
     }
 }
 
@@ -307,6 +337,11 @@ impl Block {
     /// Clarabel's iterations at the last solve, both stages together.
     fn iterations(&self) -> u32 {
         self.relaxed.iterations() + if self.used_full { self.full.iterations() } else { 0 }
+    }
+
+    /// Whether a stage of the last solve was done again with iterative refinement.
+    fn refined(&self) -> bool {
+        self.relaxed.refined || (self.used_full && self.full.refined)
     }
 }
 
@@ -406,6 +441,12 @@ impl StaticOptimization {
     /// needed the whole problem together (0 before the first).
     pub fn iterations(&self) -> Vec<u32> {
         self.blocks.iter().map(Block::iterations).collect()
+    }
+
+    /// How many blocks had to be solved again with iterative refinement at the last solve (see
+    /// the settings: rare).
+    pub fn refined_blocks(&self) -> usize {
+        self.blocks.iter().filter(|b| b.refined()).count()
     }
 
     /// DOFs that no muscle crosses.
