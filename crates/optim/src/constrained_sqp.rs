@@ -80,6 +80,8 @@ pub struct ConstrainedSqp {
     stop: Option<TerminationReason>,
     /// Objective at the current iterate.
     pub objective: f64,
+    /// Trial points whose evaluation failed (rejected).
+    pub evaluation_failures: u64,
 }
 
 impl ConstrainedSqp {
@@ -105,6 +107,7 @@ impl ConstrainedSqp {
             trial_g: Vec::new(),
             stop: None,
             objective: 0.0,
+            evaluation_failures: 0,
         }
     }
 
@@ -250,9 +253,13 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
         let mut corrected = false;
         for attempt in 0..6 {
             let trial: Vec<f64> = x.iter().zip(&step.d).map(|(v, d)| v + alpha * d).collect();
-            let j = op
-                .evaluate(&trial, false, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g)
-                .map_err(ArgminError::msg)?;
+            // A trial point the per-sample QPs cannot evaluate (no solution in Clarabel's status
+            // there) is rejected like one that does not lower the merit.
+            let Ok(j) = op.evaluate(&trial, false, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g) else {
+                self.evaluation_failures += 1;
+                alpha *= 0.5;
+                continue;
+            };
             let m = self.merit(j, &self.trial_k, eps);
             if m <= merit + 0.1 * alpha * step.predicted {
                 accepted = Some(trial);
@@ -273,19 +280,33 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
                     .collect();
                 if let Ok(soc) = solve(&self.hessian, &rhs_soc) {
                     let trial: Vec<f64> = x.iter().zip(&soc.d).map(|(v, d)| v + d).collect();
-                    let j = op
-                        .evaluate(&trial, false, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g)
-                        .map_err(ArgminError::msg)?;
-                    let m = self.merit(j, &self.trial_k, eps);
-                    if m <= merit + 0.1 * step.predicted {
-                        accepted = Some(trial);
-                        corrected = true;
-                        break;
+                    match op.evaluate(&trial, false, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g) {
+                        Ok(j) if self.merit(j, &self.trial_k, eps) <= merit + 0.1 * step.predicted => {
+                            accepted = Some(trial);
+                            corrected = true;
+                            break;
+                        }
+                        Ok(_) => {}
+                        Err(_) => self.evaluation_failures += 1,
                     }
                 }
             }
             alpha *= 0.5;
         }
+        // The accepted point's gradients; where they cannot be had, the step is rejected too.
+        let mut j_new = 0.0;
+        let accepted = accepted.filter(|x_new| {
+            match op.evaluate(x_new, true, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g) {
+                Ok(j) => {
+                    j_new = j;
+                    true
+                }
+                Err(_) => {
+                    self.evaluation_failures += 1;
+                    false
+                }
+            }
+        });
         let Some(x_new) = accepted else {
             if op.has_new_rows() {
                 // The rejected trials met constraints the step QP did not see: pose them.
@@ -310,9 +331,6 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
             return Ok((state.param(x).cost(merit), None));
         };
         self.restarted = false;
-        let j_new = op
-            .evaluate(&x_new, true, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g)
-            .map_err(ArgminError::msg)?;
         let n = x.len();
         let s: Vec<f64> = (0..n).map(|i| x_new[i] - x[i]).collect();
         let mut y: Vec<f64> = (0..n).map(|i| self.trial_gj[i] - self.gj[i]).collect();
@@ -436,6 +454,56 @@ mod tests {
             .configure(|s| s.param(vec![0.0, 0.0]).max_iters(100))
             .run()
             .unwrap();
+        let x = res.state.get_best_param().unwrap();
+        let r = 5f64.sqrt();
+        assert!((x[0] - 2.0 / r).abs() < 1e-4 && (x[1] - 1.0 / r).abs() < 1e-4, "{x:?}");
+    }
+
+    #[test]
+    fn trial_points_that_cannot_be_evaluated_are_rejected_not_fatal() {
+        // As `finds_the_constrained_minimum`, with the evaluation failing (as a per-sample QP
+        // without a solution does) wherever a > 0.95: the first steps from the origin, a full
+        // trust region towards (2, 1), land there.
+        struct WithHole(Disc);
+        impl ConstrainedProblem for WithHole {
+            fn n_variables(&self) -> usize {
+                2
+            }
+            fn lower(&self) -> &[f64] {
+                self.0.lower()
+            }
+            fn upper(&self) -> &[f64] {
+                self.0.upper()
+            }
+            fn epsilon(&self) -> f64 {
+                1.0
+            }
+            fn evaluate(
+                &mut self,
+                x: &[f64],
+                gradients: bool,
+                gj: &mut Vec<f64>,
+                k: &mut Vec<f64>,
+                g: &mut Vec<Vec<f64>>,
+            ) -> Result<f64, String> {
+                if x[0] > 0.95 {
+                    return Err(format!("no solution at {x:?}"));
+                }
+                self.0.evaluate(x, gradients, gj, k, g)
+            }
+        }
+        let problem = WithHole(Disc::new(|a, b| {
+            (
+                (a - 2.0).powi(2) + (b - 1.0).powi(2),
+                [2.0 * (a - 2.0), 2.0 * (b - 1.0)],
+            )
+        }));
+        let solver = ConstrainedSqp::new(1.0, 10.0, Arc::new(AtomicBool::new(false)));
+        let res = Executor::new(problem, solver)
+            .configure(|s| s.param(vec![0.0, 0.0]).max_iters(100))
+            .run()
+            .unwrap();
+        assert!(res.solver.evaluation_failures > 0, "no trial point fell into the hole");
         let x = res.state.get_best_param().unwrap();
         let r = 5f64.sqrt();
         assert!((x[0] - 2.0 / r).abs() < 1e-4 && (x[1] - 1.0 / r).abs() < 1e-4, "{x:?}");

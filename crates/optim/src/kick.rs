@@ -9,9 +9,9 @@
 //! never had to reach that speed. With the planted foot's slip counted in K whole, its kick
 //! began with the right knee already extending at about 120°/s and the hip flexing at 90°/s and
 //! took the ankle to 1.244 m against 1.014 m from rest; with the planted-foot tolerance and the
-//! step QP as it is now it begins with the hip flexing at 63°/s and reaches 1.096 m in 200
-//! iterations against 1.386 m from rest. Neither optimization converges, so which is higher
-//! says where each stopped
+//! optimizer's planted-foot rows as they are now it begins with the hip flexing at 73°/s and
+//! reaches 1.230 m (187 iterations, stopped by a failed line search) against 1.580 m from rest
+//! (200 iterations). Neither optimization converges, so which is higher says where each stopped
 //! (`cargo run --release -p sinew-optim --example kick_rest_conditions -- [start] [end]`
 //! compares the conditions). The end is left free, as the paper leaves it.
 

@@ -122,9 +122,14 @@ impl ConstrainedProblem for SpacetimeProblem<'_> {
                 bound - 1.0
             });
         }
-        // Planted feet: each residual component within the planted-foot tolerance (both signs),
-        // where K's planted part is zero.
-        let tol = self.problem.body.planted_tolerance;
+        // Planted feet: each residual component (both signs) within the planted-foot tolerance
+        // plus the drift beyond it that K ≤ ε allows alone (K counts W² × the squared excess, so
+        // √ε / W, as for the ZMP). With the tolerance alone these rows were stricter than K: a
+        // repaired start (max K 0.72 on the kick) then broke them by up to 0.9 mm, 157 of the
+        // kick optimization's 174 progress lines reported an iterate outside them, and the steps
+        // went into removing a drift K allows (200 iterations: ankle peak 1.386 m; 1.580 m with
+        // the rows consistent with K).
+        let tol = self.problem.body.planted_tolerance + allowed;
         for res in &self.evaluator.eval.planted_residuals {
             for r in res {
                 k.push(bound + (r - tol) / ZMP_DISTANCE_SCALE);

@@ -101,6 +101,8 @@ pub struct MinimaxSqp {
     stop: Option<TerminationReason>,
     /// Φ after each accepted iteration (the last `stall_iterations + 1`).
     history: std::collections::VecDeque<f64>,
+    /// Trial points whose evaluation failed (rejected).
+    evaluation_failures: u64,
 }
 
 impl MinimaxSqp {
@@ -119,12 +121,19 @@ impl MinimaxSqp {
             restarted: false,
             stop: None,
             history: std::collections::VecDeque::new(),
+            evaluation_failures: 0,
         }
     }
 
     /// The values Kᵢ at the current iterate.
     pub fn current_k(&self) -> &[f64] {
         &self.k
+    }
+
+    /// How many trial points could not be evaluated (a per-sample QP without a solution there)
+    /// and were rejected as if they had failed the line search.
+    pub fn evaluation_failures(&self) -> u64 {
+        self.evaluation_failures
     }
 }
 
@@ -235,15 +244,28 @@ impl<O: MinimaxProblem> Solver<O, SqpState> for MinimaxSqp {
         for _ in 0..=self.settings.max_halvings {
             let trial: Vec<f64> = x.iter().zip(&step.d).map(|(v, d)| v + alpha * d).collect();
             let threshold = phi + self.settings.armijo * alpha * predicted;
-            if op
-                .evaluate_below(&trial, threshold, &mut self.k_trial)
-                .map_err(ArgminError::msg)?
-            {
-                accepted = Some(trial);
-                break;
+            // A trial point the per-sample QPs cannot evaluate (Clarabel's status there is no
+            // solution: see `evaluation_failures`) is rejected like one above the threshold.
+            match op.evaluate_below(&trial, threshold, &mut self.k_trial) {
+                Ok(true) => {
+                    accepted = Some(trial);
+                    break;
+                }
+                Ok(false) => {}
+                Err(_) => self.evaluation_failures += 1,
             }
             alpha *= 0.5;
         }
+        // The accepted point's gradients; where they cannot be had, the step is rejected too.
+        let accepted = accepted.filter(
+            |x_new| match op.evaluate(x_new, true, &mut self.k_trial, &mut self.g_trial) {
+                Ok(()) => true,
+                Err(_) => {
+                    self.evaluation_failures += 1;
+                    false
+                }
+            },
+        );
         let Some(x_new) = accepted else {
             self.trust *= 0.25;
             if self.trust < self.settings.min_trust_region {
@@ -264,8 +286,6 @@ impl<O: MinimaxProblem> Solver<O, SqpState> for MinimaxSqp {
             return Ok((state.param(x).cost(phi), Some(kv)));
         };
         self.restarted = false;
-        op.evaluate(&x_new, true, &mut self.k_trial, &mut self.g_trial)
-            .map_err(ArgminError::msg)?;
         let phi_new = max_of(&self.k_trial);
         // BFGS on the Lagrangian's gradient Σ μᵢ ∇Kᵢ.
         let n = x.len();
@@ -426,6 +446,57 @@ mod tests {
             }
             Ok(())
         }
+    }
+
+    /// [`ThreeParabolas`] whose evaluation fails (as a per-sample QP without a solution does)
+    /// wherever a > 0.9 and b > −1: where the first full step from (3, −2) lands, (1, 0).
+    struct WithHole(ThreeParabolas);
+
+    impl MinimaxProblem for WithHole {
+        fn n_variables(&self) -> usize {
+            2
+        }
+        fn lower(&self) -> &[f64] {
+            self.0.lower()
+        }
+        fn upper(&self) -> &[f64] {
+            self.0.upper()
+        }
+        fn evaluate(
+            &mut self,
+            x: &[f64],
+            gradients: bool,
+            k: &mut Vec<f64>,
+            g: &mut Vec<Vec<f64>>,
+        ) -> Result<(), String> {
+            if x[0] > 0.9 && x[1] > -1.0 {
+                return Err(format!("no solution at {x:?}"));
+            }
+            self.0.evaluate(x, gradients, k, g)
+        }
+    }
+
+    #[test]
+    fn trial_points_that_cannot_be_evaluated_are_rejected_not_fatal() {
+        let problem = WithHole(ThreeParabolas {
+            lower: vec![-5.0, -5.0],
+            upper: vec![5.0, 5.0],
+        });
+        let settings = SqpSettings {
+            trust_region: 2.0,
+            ..SqpSettings::default()
+        };
+        let solver = MinimaxSqp::new(settings, Arc::new(AtomicBool::new(false)));
+        let res = Executor::new(problem, solver)
+            .configure(|s| s.param(vec![3.0, -2.0]).max_iters(100))
+            .run()
+            .unwrap();
+        assert!(
+            res.solver.evaluation_failures() > 0,
+            "no trial point fell into the hole"
+        );
+        let x = res.state.get_best_param().unwrap().clone();
+        assert!((x[0]).abs() < 1e-5 && (x[1] - 0.75).abs() < 1e-5, "{x:?}");
     }
 
     #[test]

@@ -7,10 +7,12 @@
 //!
 //! Not asserted, so printed: the paper's posture at the highest point (less hip flexion and more
 //! knee flexion than the sketch's) and the ankle coming down before the end. The optimizer runs
-//! its 200 iterations, short of convergence, to a peak of 1.386 m, t_f 0.913 s, hip flexion
-//! 85.0° → 98.8° (more, not less as in the paper), knee 0.0° → +8.5° (straighter, not more
-//! flexed) and the peak at the last sample: not the paper's posture. Where it ends depends on
-//! the path of the unconverged optimizer: with the planted-foot rows posed one dense row each
+//! its 200 iterations, short of convergence, to a peak of 1.580 m, t_f 0.964 s, hip flexion
+//! 85.0° → 101.7° (more, not less as in the paper), knee 0.0° → +10.0° (straighter, at its
+//! range's end, not more flexed) and the peak at the last sample: not the paper's posture.
+//! Where it ends depends on the path of the unconverged optimizer: with the planted-foot rows
+//! stricter than K (the tolerance alone, so that the repaired start was outside them) it reached
+//! 1.386 m with the knee at +8.5°; with the planted-foot rows posed one dense row each
 //! (same QP, other rounding) it reached 1.717 m with the knee 4.4° flexed; with the tied
 //! variables as equality rows, 1.363 m (125 iterations, knee +5.0°); with the planted foot's
 //! slip counted in K whole, 1.014 m (knee +3.8°); before the face cuts, 0.960 m (knee −0.2°).
