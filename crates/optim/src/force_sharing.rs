@@ -138,6 +138,19 @@ fn settings() -> DefaultSettings<f64> {
         .expect("valid Clarabel settings")
 }
 
+/// [`settings`] for the feasibility QP (eqs 26–27), which always has a solution (τ_ext is free,
+/// and f^min ≤ f^max is checked first), with Clarabel's primal infeasibility test made strict
+/// (tolerances 1e-8 → 1e-14). With the default ones, torques far beyond the muscles — 4·10⁴
+/// N·m at a line-search trial point of the kick's optimization, or the sketched kick's torques
+/// scaled up 30× — passed that test within three iterations and the QP was reported
+/// infeasible. The test only decides when to stop: a QP that solves takes the same path.
+fn feasibility_settings() -> DefaultSettings<f64> {
+    let mut s = settings();
+    s.tol_infeas_abs = 1e-14;
+    s.tol_infeas_rel = 1e-14;
+    s
+}
+
 /// Column-major sparse matrix with a fixed pattern whose values are rewritten in place.
 struct PatternMatrix {
     matrix: CscMatrix<f64>,
@@ -401,7 +414,7 @@ impl FeasibilityBlock {
             &self.a.matrix,
             &self.b,
             &self.cones,
-            settings,
+            feasibility_settings,
         )
         .map_err(ShareError::Solver)?;
         match status_error(solver.solution.status) {

@@ -179,3 +179,47 @@ fn blocks_match_the_single_qp_on_the_kick() {
         "the kick has feasible and infeasible samples"
     );
 }
+
+/// The feasibility QP always has a solution (τ_ext is free), however far the torques are beyond
+/// the muscles: as at a line-search trial point a long step away, where the kick's optimization
+/// met torques of 4·10⁴ N·m with a muscle stretched to 2.5 F0 of passive force. Clarabel's
+/// default infeasibility tolerances (1e-8) took such a QP for primal infeasible; the sketched
+/// kick's samples with their torques scaled up reproduce that. Each must solve, balance the
+/// torques and keep the forces within their bounds, with K = |τ_ext|² close to the distance² to
+/// the torques the muscles can make, bounded by the all-at-f^min point's.
+#[test]
+fn torques_far_beyond_the_muscles_still_solve() {
+    let (pattern, inputs) = kick_inputs(9);
+    let mut qp = Feasibility::new(pattern.clone(), EFFORT_WEIGHT);
+    let mut solved = 0;
+    for (i, (tau, arms, f0, lo, hi)) in inputs.iter().enumerate() {
+        for scale in [30.0, 100.0, 300.0, 1000.0] {
+            let big: Vec<f64> = tau.iter().map(|t| t * scale + 1e3 * scale).collect();
+            let s = qp
+                .solve(&big, arms, f0, lo, hi)
+                .unwrap_or_else(|e| panic!("sample {i}, torques ×{scale}: {e}"))
+                .clone();
+            let mut at_min = 0.0;
+            for (d, ms) in pattern.muscles_of_dof.iter().enumerate() {
+                let made: f64 = ms.iter().enumerate().map(|(k, &m)| arms[d][k] * s.forces[m]).sum();
+                assert!(
+                    (made + s.tau_ext[d] - big[d]).abs() <= 1e-6 * big[d].abs().max(1.0),
+                    "sample {i} ×{scale}, DOF {d}: R f + τ_ext = {} ≠ τ = {}",
+                    made + s.tau_ext[d],
+                    big[d]
+                );
+                let idle: f64 = ms.iter().enumerate().map(|(k, &m)| arms[d][k] * lo[m]).sum();
+                at_min += (big[d] - idle).powi(2);
+            }
+            for m in 0..pattern.n_muscles {
+                assert!(s.forces[m] >= lo[m] - 1e-6 * f0[m] && s.forces[m] <= hi[m] + 1e-6 * f0[m]);
+            }
+            assert!(
+                s.tau_ext_squared <= at_min * (1.0 + 1e-9),
+                "sample {i} ×{scale}: not optimal"
+            );
+            solved += 1;
+        }
+    }
+    assert_eq!(solved, 36);
+}
