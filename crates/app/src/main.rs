@@ -48,10 +48,11 @@ enum Command {
     Optimize(commands::OptimizeArgs),
     /// The repeated motion with a tiring body (paper §9.1, fatigue model §6): performs the
     /// project's motion --repeat times, advancing every muscle's fatigue from its solved
-    /// activations and retargetting each next repetition from the original motion with the
-    /// fatigued body; writes a per-repetition report, the fatigue time series and the last
-    /// repetition's project; exits with status 2, still writing them, when a repetition ends
-    /// infeasible.
+    /// activations and retargetting each next repetition with the fatigued body (the project's
+    /// problem again, started from the previous repetition's result; --cold-start starts each
+    /// from the original motion); writes a per-repetition report, the fatigue time series and
+    /// the last repetition's project; exits with status 2, still writing them, when a repetition
+    /// ends infeasible.
     Fatigue(commands::FatigueArgs),
     /// Import a motion as a new project: OpenSim .mot/.sto coordinates, or a skeleton motion
     /// (BVH, glTF, GLB, VRM) mapped onto the model and fitted frame by frame; keyframes at
