@@ -11,8 +11,7 @@
 use std::hint::black_box;
 use std::path::Path;
 
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use clarabel::solver::SolverStatus;
 use criterion::{Criterion, criterion_group, criterion_main};
 use sinew_core::coordinate_table::{AngleUnits, coordinates_from_storage};
 use sinew_core::osim::load_osim;
@@ -119,43 +118,12 @@ fn bench_so(c: &mut Criterion) {
     });
 }
 
+#[path = "../tests/common/plain_so.rs"]
+mod plain_so;
+
 /// The anchor: one frame's SO as a single Clarabel QP in the activations, built from scratch.
 fn plain_clarabel_so(muscles_of_dof: &[Vec<usize>], f0: &[f64], tau: &[f64], arms: &[Vec<f64>]) -> f64 {
-    let n = f0.len();
-    let rows: Vec<usize> = (0..muscles_of_dof.len())
-        .filter(|&c| !muscles_of_dof[c].is_empty())
-        .collect();
-    let nd = rows.len();
-    // A = [R F0 (DOF rows); −I (a ≥ 0); +I (a ≤ 1)], column by column.
-    let mut entries: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
-    for (r, &c) in rows.iter().enumerate() {
-        for (&m, &arm) in muscles_of_dof[c].iter().zip(&arms[c]) {
-            entries[m].push((r, arm * f0[m]));
-        }
-    }
-    let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
-    for (m, col) in entries.iter_mut().enumerate() {
-        col.sort_by_key(|e| e.0);
-        for &(r, v) in col.iter() {
-            rowval.push(r);
-            nzval.push(v);
-        }
-        rowval.extend([nd + m, nd + n + m]);
-        nzval.extend([-1.0, 1.0]);
-        colptr.push(rowval.len());
-    }
-    let a = CscMatrix::new(nd + 2 * n, n, colptr, rowval, nzval);
-    let p = CscMatrix::new(n, n, (0..=n).collect(), (0..n).collect(), vec![2.0; n]);
-    let mut b: Vec<f64> = rows.iter().map(|&c| tau[c]).collect();
-    b.extend(std::iter::repeat_n(-SoOptions::default().activation_min, n));
-    b.extend(std::iter::repeat_n(SoOptions::default().activation_max, n));
-    let cones = [SupportedConeT::ZeroConeT(nd), SupportedConeT::NonnegativeConeT(2 * n)];
-    let settings = DefaultSettings {
-        verbose: false,
-        ..Default::default()
-    };
-    let mut solver = DefaultSolver::new(&p, &vec![0.0; n], &a, &b, &cones, settings).expect("a valid QP");
-    solver.solve();
+    let solver = plain_so::plain_so(muscles_of_dof, f0, tau, arms, SoOptions::default());
     assert!(
         matches!(
             solver.solution.status,

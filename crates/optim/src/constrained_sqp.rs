@@ -294,20 +294,16 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
             alpha *= 0.5;
         }
         // The accepted point's gradients; where they cannot be had, the step is rejected too.
-        let mut j_new = 0.0;
-        let accepted = accepted.filter(|x_new| {
-            match op.evaluate(x_new, true, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g) {
-                Ok(j) => {
-                    j_new = j;
-                    true
-                }
+        let accepted = accepted.and_then(|x_new| {
+            match op.evaluate(&x_new, true, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g) {
+                Ok(j) => Some((x_new, j)),
                 Err(_) => {
                     self.evaluation_failures += 1;
-                    false
+                    None
                 }
             }
         });
-        let Some(x_new) = accepted else {
+        let Some((x_new, j_new)) = accepted else {
             if op.has_new_rows() {
                 // The rejected trials met constraints the step QP did not see: pose them.
                 self.j = op
@@ -379,6 +375,8 @@ mod tests {
         objective: fn(f64, f64) -> (f64, [f64; 2]),
         lower: Vec<f64>,
         upper: Vec<f64>,
+        /// Where the evaluation fails (as a per-sample QP without a solution does).
+        hole: fn(&[f64]) -> bool,
     }
 
     impl Disc {
@@ -387,6 +385,7 @@ mod tests {
                 objective,
                 lower: vec![-3.0; 2],
                 upper: vec![3.0; 2],
+                hole: |_| false,
             }
         }
     }
@@ -412,6 +411,9 @@ mod tests {
             k: &mut Vec<f64>,
             g: &mut Vec<Vec<f64>>,
         ) -> Result<f64, String> {
+            if (self.hole)(x) {
+                return Err(format!("no solution at {x:?}"));
+            }
             let (a, b) = (x[0], x[1]);
             let (f, grad) = (self.objective)(a, b);
             k.clear();
@@ -461,43 +463,17 @@ mod tests {
 
     #[test]
     fn trial_points_that_cannot_be_evaluated_are_rejected_not_fatal() {
-        // As `finds_the_constrained_minimum`, with the evaluation failing (as a per-sample QP
-        // without a solution does) wherever a > 0.95: the first steps from the origin, a full
-        // trust region towards (2, 1), land there.
-        struct WithHole(Disc);
-        impl ConstrainedProblem for WithHole {
-            fn n_variables(&self) -> usize {
-                2
-            }
-            fn lower(&self) -> &[f64] {
-                self.0.lower()
-            }
-            fn upper(&self) -> &[f64] {
-                self.0.upper()
-            }
-            fn epsilon(&self) -> f64 {
-                1.0
-            }
-            fn evaluate(
-                &mut self,
-                x: &[f64],
-                gradients: bool,
-                gj: &mut Vec<f64>,
-                k: &mut Vec<f64>,
-                g: &mut Vec<Vec<f64>>,
-            ) -> Result<f64, String> {
-                if x[0] > 0.95 {
-                    return Err(format!("no solution at {x:?}"));
-                }
-                self.0.evaluate(x, gradients, gj, k, g)
-            }
-        }
-        let problem = WithHole(Disc::new(|a, b| {
-            (
-                (a - 2.0).powi(2) + (b - 1.0).powi(2),
-                [2.0 * (a - 2.0), 2.0 * (b - 1.0)],
-            )
-        }));
+        // As `finds_the_constrained_minimum`, with the evaluation failing wherever a > 0.95:
+        // the first steps from the origin, a full trust region towards (2, 1), land there.
+        let problem = Disc {
+            hole: |x| x[0] > 0.95,
+            ..Disc::new(|a, b| {
+                (
+                    (a - 2.0).powi(2) + (b - 1.0).powi(2),
+                    [2.0 * (a - 2.0), 2.0 * (b - 1.0)],
+                )
+            })
+        };
         let solver = ConstrainedSqp::new(1.0, 10.0, Arc::new(AtomicBool::new(false)));
         let res = Executor::new(problem, solver)
             .configure(|s| s.param(vec![0.0, 0.0]).max_iters(100))

@@ -412,6 +412,8 @@ mod tests {
     struct ThreeParabolas {
         lower: Vec<f64>,
         upper: Vec<f64>,
+        /// Where the evaluation fails (as a per-sample QP without a solution does).
+        hole: fn(&[f64]) -> bool,
     }
 
     impl MinimaxProblem for ThreeParabolas {
@@ -431,6 +433,9 @@ mod tests {
             k: &mut Vec<f64>,
             g: &mut Vec<Vec<f64>>,
         ) -> Result<(), String> {
+            if (self.hole)(x) {
+                return Err(format!("no solution at {x:?}"));
+            }
             let (a, b) = (x[0], x[1]);
             k.clear();
             k.extend([
@@ -448,40 +453,15 @@ mod tests {
         }
     }
 
-    /// [`ThreeParabolas`] whose evaluation fails (as a per-sample QP without a solution does)
-    /// wherever a > 0.9 and b > −1: where the first full step from (3, −2) lands, (1, 0).
-    struct WithHole(ThreeParabolas);
-
-    impl MinimaxProblem for WithHole {
-        fn n_variables(&self) -> usize {
-            2
-        }
-        fn lower(&self) -> &[f64] {
-            self.0.lower()
-        }
-        fn upper(&self) -> &[f64] {
-            self.0.upper()
-        }
-        fn evaluate(
-            &mut self,
-            x: &[f64],
-            gradients: bool,
-            k: &mut Vec<f64>,
-            g: &mut Vec<Vec<f64>>,
-        ) -> Result<(), String> {
-            if x[0] > 0.9 && x[1] > -1.0 {
-                return Err(format!("no solution at {x:?}"));
-            }
-            self.0.evaluate(x, gradients, k, g)
-        }
-    }
-
     #[test]
     fn trial_points_that_cannot_be_evaluated_are_rejected_not_fatal() {
-        let problem = WithHole(ThreeParabolas {
+        // The evaluation fails (as a per-sample QP without a solution does) wherever a > 0.9
+        // and b > −1: where the first full step from (3, −2) lands, (1, 0).
+        let problem = ThreeParabolas {
             lower: vec![-5.0, -5.0],
             upper: vec![5.0, 5.0],
-        });
+            hole: |x| x[0] > 0.9 && x[1] > -1.0,
+        };
         let settings = SqpSettings {
             trust_region: 2.0,
             ..SqpSettings::default()
@@ -505,6 +485,7 @@ mod tests {
         let problem = ThreeParabolas {
             lower: vec![-5.0, -5.0],
             upper: vec![5.0, 5.0],
+            hole: |_| false,
         };
         let solver = MinimaxSqp::new(SqpSettings::default(), Arc::new(AtomicBool::new(false)));
         let res = Executor::new(problem, solver)
@@ -521,6 +502,7 @@ mod tests {
         let problem = ThreeParabolas {
             lower: vec![-5.0, 1.0],
             upper: vec![5.0, 5.0],
+            hole: |_| false,
         };
         let solver = MinimaxSqp::new(SqpSettings::default(), Arc::new(AtomicBool::new(false)));
         let res = Executor::new(problem, solver)
@@ -536,6 +518,7 @@ mod tests {
         let problem = ThreeParabolas {
             lower: vec![-5.0, -5.0],
             upper: vec![5.0, 5.0],
+            hole: |_| false,
         };
         let res = Executor::new(problem, MinimaxSqp::new(SqpSettings::default(), cancel))
             .configure(|s| s.param(vec![3.0, -2.0]).max_iters(100))

@@ -7,9 +7,13 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use clarabel::solver::SolverStatus;
 use sinew_optim::static_optimization::{CrossingPattern, SoError, SoOptions, SoStatus, StaticOptimization};
+
+mod common {
+    pub mod plain_so;
+}
+use common::plain_so::plain_so;
 
 struct Row {
     coordinate: String,
@@ -330,45 +334,9 @@ fn bad_input_is_an_error_not_a_panic() {
     assert!(so.solve(&[1.0, -1.0, 0.0], &arms).unwrap().is_solved());
 }
 
-/// `min Σ x² s.t. R F0 x = τ, lo ≤ x ≤ hi` as one Clarabel QP with Clarabel's default settings
-/// (iterative refinement on, default tolerances): its status.
-fn clarabel_default_status(pattern: &CrossingPattern, f0: &[f64], tau: &[f64], arms: &[Vec<f64>]) -> SolverStatus {
-    let n = pattern.n_muscles;
-    let nd = pattern.muscles_of_dof.len();
-    let mut cols: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
-    for (d, ms) in pattern.muscles_of_dof.iter().enumerate() {
-        for (&m, &r) in ms.iter().zip(&arms[d]) {
-            cols[m].push((d, r * f0[m]));
-        }
-    }
-    let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
-    for (m, col) in cols.iter().enumerate() {
-        for &(d, v) in col {
-            rowval.push(d);
-            nzval.push(v);
-        }
-        rowval.extend([nd + m, nd + n + m]);
-        nzval.extend([-1.0, 1.0]);
-        colptr.push(rowval.len());
-    }
-    let a = CscMatrix::new(nd + 2 * n, n, colptr, rowval, nzval);
-    let p = CscMatrix::new(n, n, (0..=n).collect(), (0..n).collect(), vec![2.0; n]);
-    let mut b = tau.to_vec();
-    b.extend(std::iter::repeat_n(-0.01, n));
-    b.extend(std::iter::repeat_n(1.0, n));
-    let cones = [SupportedConeT::ZeroConeT(nd), SupportedConeT::NonnegativeConeT(2 * n)];
-    let settings = DefaultSettings {
-        verbose: false,
-        ..Default::default()
-    };
-    let mut solver = DefaultSolver::new(&p, &vec![0.0; n], &a, &b, &cones, settings).unwrap();
-    solver.solve();
-    solver.solution.status
-}
-
 /// A badly scaled block (F0 up to 1.3e6 N, moment arms from 8e-6 to 0.04 m) on which Clarabel
 /// without iterative refinement cannot settle (it neither solves nor proves infeasibility): the
-/// block is solved again with refinement, and the verdict is Clarabel's with its default settings.
+/// block is solved again with refinement, and the verdict is that of one plain Clarabel QP with its default settings.
 #[test]
 fn a_frame_the_unrefined_pass_cannot_settle_is_solved_again_with_refinement() {
     let f0 = [
@@ -410,7 +378,9 @@ fn a_frame_the_unrefined_pass_cannot_settle_is_solved_again_with_refinement() {
     let mut so = StaticOptimization::new(pattern.clone(), &f0, SoOptions::default()).unwrap();
     let status = so.solve(&tau, &arms).unwrap().status.clone();
     assert_eq!(so.refined_blocks(), 1, "the block took the refined pass");
-    let reference = clarabel_default_status(&pattern, &f0, &tau, &arms);
+    let reference = plain_so(&pattern.muscles_of_dof, &f0, &tau, &arms, SoOptions::default())
+        .solution
+        .status;
     assert_eq!(reference, SolverStatus::PrimalInfeasible);
     assert_eq!(status, SoStatus::Infeasible { dofs: vec![0, 1, 2] });
     // A well-scaled frame is solved at once, without the refined pass.
