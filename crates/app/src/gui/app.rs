@@ -20,6 +20,7 @@ use super::file_session::{Document, FileEvent, FileSession};
 use super::forces::{AT_MAX_SHARE, ForceEvaluator, ForcesAt, MotionForces};
 use super::frame_log::FrameLog;
 use super::keyframe_editor::{DofSlider, EditCommand, KeyframeEditor};
+use super::level_of_detail::order_by_detail;
 use super::muscle_groups::MuscleGroupPanel;
 use super::picking::{Pick, describe, force_unit, pick};
 use super::plots::{self, PlotPanel, PlotView};
@@ -1020,8 +1021,10 @@ impl SinewApp {
                     let l = linear(c);
                     [l[0], l[1], l[2], a]
                 };
+                let view_proj = self.camera.view_projection(aspect);
                 let uniforms = Uniforms {
-                    view_proj: self.camera.view_projection(aspect).to_cols_array_2d(),
+                    view_proj: view_proj.to_cols_array_2d(),
+                    inv_view_proj: view_proj.inverse().to_cols_array_2d(),
                     eye: [eye.x, eye.y, eye.z, 1.0],
                     light_dir: [light.x, light.y, light.z, 0.0],
                     shadow: [com.x as f32, com.z as f32, 0.32, 0.55],
@@ -1036,10 +1039,14 @@ impl SinewApp {
                     (rect.width() * ppp).round().max(1.0) as u32,
                     (rect.height() * ppp).round().max(1.0) as u32,
                 ];
+                let focal_px = 0.5 * size_px[1] as f32 / (0.5 * self.camera.fov_y).tan();
+                let mut instances = Vec::new();
+                let fine = order_by_detail(&scene.instances, eye, focal_px, &mut instances);
                 ui.painter().add(egui_wgpu::Callback::new_paint_callback(
                     rect,
                     ViewportCallback {
-                        instances: scene.instances.clone(),
+                        instances,
+                        fine,
                         uniforms,
                         size_px,
                     },

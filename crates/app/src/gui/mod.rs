@@ -30,6 +30,7 @@ pub mod frame_log;
 pub mod history;
 pub mod keyframe_editor;
 pub mod keyframe_set;
+pub mod level_of_detail;
 pub mod muscle_groups;
 pub mod native_dialog;
 pub mod path_entry;

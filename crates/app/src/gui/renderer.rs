@@ -1,8 +1,17 @@
-//! The viewport's own wgpu pipeline behind egui's paint callback. `prepare` draws the scene into
-//! an offscreen colour target (multisampled when the adapter allows) with a depth texture, both
-//! created and resized here and kept in egui's callback resources: a sky gradient, the floor with
-//! its grid and a soft shadow, then every capsule instanced from one mesh, depth-tested. `paint`
-//! copies the resolved image into egui's render pass inside the viewport rectangle.
+//! The viewport's own wgpu pipeline behind egui's paint callback. `prepare` draws every capsule
+//! into an offscreen colour target (multisampled when the adapter allows, cleared transparent)
+//! with a depth texture, both created and resized here and kept in egui's callback resources:
+//! instanced from two meshes, a fine one for capsules that cover a few pixels or more and a coarse
+//! one for thin or distant ones (see [`super::level_of_detail`]). `paint` composes the viewport in
+//! egui's render pass, one fragment per pixel: the sky gradient, the floor with its grid and soft
+//! shadow (where the pixel's ray meets y = 0), and the capsules' image over both.
+//!
+//! Why the sky and floor are drawn in the compose pass and not as passes of their own: on a
+//! software rasterizer (lavapipe, llvmpipe) every pass over the viewport costs its rasterization
+//! whatever the shader, and the sky and floor passes took 8 and 4 ms of a ~40 ms frame, the
+//! capsules' 40 000 triangles a further 10 ms (`SINEW_FRAME_LOG=1` under Xvfb, 1280×800).
+//! A capsule part on the far side of the floor from the eye is hidden by the floor's opacity
+//! there, as the depth test against the floor used to do.
 
 use bytemuck::{Pod, Zeroable};
 use eframe::egui;
@@ -16,9 +25,18 @@ use super::scene::Instance;
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 /// Colour format of the offscreen pass (lighting in linear, stored as sRGB).
 pub const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
-/// Segments around a capsule and rings per hemisphere.
-const AROUND: u32 = 14;
-const RINGS: u32 = 3;
+/// The fine capsule mesh: segments around and rings per hemisphere.
+const FINE: MeshDetail = MeshDetail { around: 14, rings: 3 };
+/// The coarse capsule mesh, for capsules a few pixels across: its largest deviation from the
+/// true surface is 8 % of the radius around (cos 22.5°) and 29 % at the very tip.
+const COARSE: MeshDetail = MeshDetail { around: 8, rings: 1 };
+
+/// How finely a capsule mesh is divided.
+#[derive(Clone, Copy, Debug)]
+struct MeshDetail {
+    around: u32,
+    rings: u32,
+}
 
 /// The per-frame constants of the shaders.
 #[repr(C)]
@@ -26,6 +44,8 @@ const RINGS: u32 = 3;
 pub struct Uniforms {
     /// World → clip.
     pub view_proj: [[f32; 4]; 4],
+    /// Clip → world (the compose pass casts each pixel's ray with it).
+    pub inv_view_proj: [[f32; 4]; 4],
     /// The eye (xyz).
     pub eye: [f32; 4],
     /// Direction toward the key light (xyz).
@@ -47,6 +67,7 @@ pub struct Uniforms {
 const SCENE_SHADER: &str = r#"
 struct Uniforms {
     view_proj: mat4x4<f32>,
+    inv_view_proj: mat4x4<f32>,
     eye: vec4<f32>,
     light_dir: vec4<f32>,
     shadow: vec4<f32>,
@@ -116,25 +137,20 @@ fn fs_mesh(i: MeshOut) -> @location(0) vec4<f32> {
         let rim = smoothstep(0.35, 0.8, 1.0 - facing);
         color = mix(color, vec3<f32>(0.92, 0.06, 0.03), rim);
     }
-    return vec4<f32>(color, 1.0);
+    // Beyond the floor, seen from the eye: covered by the floor's opacity where the ray crosses
+    // it (the compose pass draws the floor behind this image; premultiplied alpha).
+    var hidden = 0.0;
+    if ((i.world.y < 0.0) != (u.eye.y < 0.0)) {
+        let s = u.eye.y / (u.eye.y - i.world.y);
+        hidden = floor_opacity(u.eye.xz + (i.world.xz - u.eye.xz) * s);
+    }
+    return vec4<f32>(color * (1.0 - hidden), 1.0 - hidden);
 }
 
-struct FloorOut {
-    @builtin(position) clip: vec4<f32>,
-    @location(0) xz: vec2<f32>,
-};
-
-@vertex
-fn vs_floor(@builtin(vertex_index) index: u32) -> FloorOut {
-    var corners = array<vec2<f32>, 6>(
-        vec2<f32>(-1.0, -1.0), vec2<f32>(-1.0, 1.0), vec2<f32>(1.0, 1.0),
-        vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, 1.0), vec2<f32>(1.0, -1.0),
-    );
-    let xz = u.floor.xy + corners[index] * u.floor.z;
-    var out: FloorOut;
-    out.clip = u.view_proj * vec4<f32>(xz.x, 0.0, xz.y, 1.0);
-    out.xz = xz;
-    return out;
+/// The floor's opacity at a point of it: fading out towards its edge.
+fn floor_opacity(xz: vec2<f32>) -> f32 {
+    let r = length(xz - u.floor.xy) / u.floor.z;
+    return u.floor_color.a * (1.0 - smoothstep(0.3, 1.0, r));
 }
 
 fn grid(coord: vec2<f32>, spacing: f32, width: f32) -> f32 {
@@ -143,86 +159,70 @@ fn grid(coord: vec2<f32>, spacing: f32, width: f32) -> f32 {
     return 1.0 - clamp(min(d.x, d.y) - width, 0.0, 1.0);
 }
 
-@fragment
-fn fs_floor(i: FloorOut) -> @location(0) vec4<f32> {
-    let minor = grid(i.xz, 0.1, 0.0);
-    let major = grid(i.xz, 1.0, 0.6);
-    let line = max(minor * 0.35, major) * u.grid_color.a;
-    let r = length(i.xz - u.floor.xy) / u.floor.z;
-    let fade = 1.0 - smoothstep(0.3, 1.0, r);
-    var color = mix(u.floor_color.rgb, u.grid_color.rgb, line);
-    let d = length(i.xz - u.shadow.xy) / max(u.shadow.z, 1e-3);
-    color = color * (1.0 - u.shadow.w * exp(-2.5 * d * d));
-    return vec4<f32>(color, u.floor_color.a * fade);
-}
+@group(1) @binding(0) var image: texture_2d<f32>;
+@group(1) @binding(1) var image_sampler: sampler;
 
-struct SkyOut {
+struct ComposeOut {
     @builtin(position) clip: vec4<f32>,
-    @location(0) t: f32,
+    @location(0) uv: vec2<f32>,
 };
 
 @vertex
-fn vs_sky(@builtin(vertex_index) index: u32) -> SkyOut {
+fn vs_compose(@builtin(vertex_index) index: u32) -> ComposeOut {
     let x = f32(i32(index & 1u) * 4 - 1);
     let y = f32(i32(index >> 1u) * 4 - 1);
-    var out: SkyOut;
-    out.clip = vec4<f32>(x, y, 1.0, 1.0);
-    out.t = 0.5 * (y + 1.0);
-    return out;
-}
-
-@fragment
-fn fs_sky(i: SkyOut) -> @location(0) vec4<f32> {
-    let t = clamp(i.t, 0.0, 1.0);
-    return vec4<f32>(mix(u.sky_bottom.rgb, u.sky_top.rgb, t * t * (3.0 - 2.0 * t)), 1.0);
-}
-"#;
-
-/// The copy into egui's pass; `ENCODE` when the target stores what it is given (not sRGB).
-fn blit_shader(encode: bool) -> String {
-    format!(
-        r#"
-const ENCODE: bool = {encode};
-@group(0) @binding(0) var image: texture_2d<f32>;
-@group(0) @binding(1) var image_sampler: sampler;
-
-struct BlitOut {{
-    @builtin(position) clip: vec4<f32>,
-    @location(0) uv: vec2<f32>,
-}};
-
-@vertex
-fn vs_blit(@builtin(vertex_index) index: u32) -> BlitOut {{
-    let x = f32(i32(index & 1u) * 4 - 1);
-    let y = f32(i32(index >> 1u) * 4 - 1);
-    var out: BlitOut;
+    var out: ComposeOut;
     out.clip = vec4<f32>(x, y, 0.0, 1.0);
     out.uv = vec2<f32>(0.5 * (x + 1.0), 0.5 * (1.0 - y));
     return out;
-}}
+}
 
-// The sRGB curve without pow (a software rasterizer spends most of the blit in three pows a
-// pixel): above the linear toe, 1.055 c^(1/2.4) − 0.055 ≈ a·c^(1/2) + b·c^(1/4) + d·c^(1/8)
+// The sRGB curve without pow (a software rasterizer spends most of a full-viewport pass in three
+// pows a pixel): above the linear toe, 1.055 c^(1/2.4) − 0.055 ≈ a·c^(1/2) + b·c^(1/4) + d·c^(1/8)
 // (Ian Taylor's fit: within 1.6e-3 of it on [0, 1], 0.4 of an 8-bit step), from three sqrts.
-fn to_srgb(c: vec3<f32>) -> vec3<f32> {{
+fn to_srgb(c: vec3<f32>) -> vec3<f32> {
     let lo = c * 12.92;
     let s1 = sqrt(max(c, vec3<f32>(0.0)));
     let s2 = sqrt(s1);
     let s3 = sqrt(s2);
     let hi = 0.585122381 * s1 + 0.783140355 * s2 - 0.368262736 * s3;
     return select(hi, lo, c <= vec3<f32>(0.0031308));
-}}
+}
 
 @fragment
-fn fs_blit(i: BlitOut) -> @location(0) vec4<f32> {{
-    let c = textureSample(image, image_sampler, i.uv).rgb;
-    if (ENCODE) {{
+fn fs_compose(i: ComposeOut) -> @location(0) vec4<f32> {
+    // The sky: a vertical gradient over the viewport.
+    let t = clamp(1.0 - i.uv.y, 0.0, 1.0);
+    let sky = mix(u.sky_bottom.rgb, u.sky_top.rgb, t * t * (3.0 - 2.0 * t));
+    // The pixel's ray from the eye to the far plane, and where it crosses y = 0 (as a fraction
+    // of the way); computed for every pixel so that the grid's derivatives are defined.
+    let far_h = u.inv_view_proj * vec4<f32>(2.0 * i.uv.x - 1.0, 1.0 - 2.0 * i.uv.y, 1.0, 1.0);
+    let far = far_h.xyz / far_h.w;
+    let drop = u.eye.y - far.y;
+    let s = u.eye.y / select(drop, 1e-12, abs(drop) < 1e-12);
+    let xz = u.eye.xz + (far.xz - u.eye.xz) * clamp(s, 0.0, 1.0);
+    let minor = grid(xz, 0.1, 0.0);
+    let major = grid(xz, 1.0, 0.6);
+    let line = max(minor * 0.35, major) * u.grid_color.a;
+    var ground = mix(u.floor_color.rgb, u.grid_color.rgb, line);
+    let d = length(xz - u.shadow.xy) / max(u.shadow.z, 1e-3);
+    ground = ground * (1.0 - u.shadow.w * exp(-2.5 * d * d));
+    let opacity = select(0.0, floor_opacity(xz), s > 0.0 && s <= 1.0);
+    let back = mix(sky, ground, opacity);
+    // The capsules (premultiplied) over the floor and sky.
+    let scene = textureSample(image, image_sampler, i.uv);
+    let c = scene.rgb + (1.0 - scene.a) * back;
+    if (ENCODE) {
         return vec4<f32>(to_srgb(c), 1.0);
-    }}
+    }
     return vec4<f32>(c, 1.0);
-}}
-"#
-    )
+}
+"#;
+
+/// The scene shader for a compose target that stores what it is given (`encode`: not an sRGB
+/// format, so the shader encodes) or encodes itself.
+fn scene_shader(encode: bool) -> String {
+    format!("const ENCODE: bool = {encode};\n{SCENE_SHADER}")
 }
 
 /// The render targets of one viewport size.
@@ -232,20 +232,23 @@ struct Targets {
     color: Option<wgpu::TextureView>,
     resolved: wgpu::TextureView,
     depth: wgpu::TextureView,
-    blit_bind_group: wgpu::BindGroup,
+    compose_bind_group: wgpu::BindGroup,
 }
 
 /// Everything the viewport keeps on the GPU (in egui's callback resources).
 pub struct ViewportResources {
     mesh_pipeline: wgpu::RenderPipeline,
-    floor_pipeline: wgpu::RenderPipeline,
-    sky_pipeline: wgpu::RenderPipeline,
-    blit_pipeline: wgpu::RenderPipeline,
-    blit_layout: wgpu::BindGroupLayout,
+    compose_pipeline: wgpu::RenderPipeline,
+    image_layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
+    /// Both capsule meshes, the fine one first.
     vertices: wgpu::Buffer,
     indices: wgpu::Buffer,
-    index_count: u32,
+    /// The fine mesh's indices in `indices`.
+    fine_indices: std::ops::Range<u32>,
+    /// The coarse mesh's indices, and where its vertices start.
+    coarse_indices: std::ops::Range<u32>,
+    coarse_base_vertex: i32,
     instances: wgpu::Buffer,
     instance_capacity: usize,
     uniforms: wgpu::Buffer,
@@ -259,30 +262,31 @@ pub struct ViewportResources {
 /// The capsule mesh: per vertex a unit direction in the capsule's frame (z along the axis) and
 /// which end it belongs to (0 at `a`, 1 at `b`); the lower hemisphere sits at `a`, the upper at
 /// `b`, and the quads between the two equators are the cylinder.
-fn capsule_mesh() -> (Vec<[f32; 4]>, Vec<u32>) {
+fn capsule_mesh(detail: MeshDetail) -> (Vec<[f32; 4]>, Vec<u32>) {
+    let MeshDetail { around, rings } = detail;
     let mut vertices = Vec::new();
     let mut ring_count = 0;
     for end in 0..2 {
-        for r in 0..=RINGS {
+        for r in 0..=rings {
             // Latitude from −90° to 0° at a, 0° to 90° at b.
             let lat = if end == 0 {
-                -std::f32::consts::FRAC_PI_2 * (1.0 - r as f32 / RINGS as f32)
+                -std::f32::consts::FRAC_PI_2 * (1.0 - r as f32 / rings as f32)
             } else {
-                std::f32::consts::FRAC_PI_2 * r as f32 / RINGS as f32
+                std::f32::consts::FRAC_PI_2 * r as f32 / rings as f32
             };
             let (sl, cl) = lat.sin_cos();
-            for k in 0..=AROUND {
-                let lon = std::f32::consts::TAU * k as f32 / AROUND as f32;
+            for k in 0..=around {
+                let lon = std::f32::consts::TAU * k as f32 / around as f32;
                 let (so, co) = lon.sin_cos();
                 vertices.push([cl * co, cl * so, sl, end as f32]);
             }
             ring_count += 1;
         }
     }
-    let per_ring = AROUND + 1;
+    let per_ring = around + 1;
     let mut indices = Vec::new();
     for r in 0..ring_count - 1 {
-        for k in 0..AROUND {
+        for k in 0..around {
             let (i0, i1) = (r * per_ring + k, r * per_ring + k + 1);
             let (j0, j1) = (i0 + per_ring, i1 + per_ring);
             indices.extend_from_slice(&[i0, i1, j0, i1, j1, j0]);
@@ -297,11 +301,7 @@ impl ViewportResources {
     pub fn new(device: &wgpu::Device, target_format: wgpu::TextureFormat, sample_count: u32) -> Self {
         let scene_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("sinew scene shader"),
-            source: wgpu::ShaderSource::Wgsl(SCENE_SHADER.into()),
-        });
-        let blit_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("sinew blit shader"),
-            source: wgpu::ShaderSource::Wgsl(blit_shader(!target_format.is_srgb()).into()),
+            source: wgpu::ShaderSource::Wgsl(scene_shader(!target_format.is_srgb()).into()),
         });
         let uniform_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("sinew uniforms"),
@@ -366,11 +366,6 @@ impl ViewportResources {
             blend: None,
             write_mask: wgpu::ColorWrites::ALL,
         })];
-        let blended = [Some(wgpu::ColorTargetState {
-            format: COLOR_FORMAT,
-            blend: Some(wgpu::BlendState::ALPHA_BLENDING),
-            write_mask: wgpu::ColorWrites::ALL,
-        })];
         let pipeline = |label: &str,
                         vs: &str,
                         fs: &str,
@@ -414,26 +409,8 @@ impl ViewportResources {
             Some(wgpu::Face::Back),
             depth(true, wgpu::CompareFunction::Less),
         );
-        let floor_pipeline = pipeline(
-            "sinew floor",
-            "vs_floor",
-            "fs_floor",
-            &[],
-            &blended,
-            None,
-            depth(true, wgpu::CompareFunction::Less),
-        );
-        let sky_pipeline = pipeline(
-            "sinew sky",
-            "vs_sky",
-            "fs_sky",
-            &[],
-            &opaque,
-            None,
-            depth(false, wgpu::CompareFunction::Always),
-        );
-        let blit_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("sinew blit"),
+        let image_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("sinew viewport image"),
             entries: &[
                 wgpu::BindGroupLayoutEntry {
                     binding: 0,
@@ -453,17 +430,17 @@ impl ViewportResources {
                 },
             ],
         });
-        let blit_pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("sinew blit"),
-            bind_group_layouts: &[Some(&blit_layout)],
+        let compose_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("sinew compose"),
+            bind_group_layouts: &[Some(&uniform_layout), Some(&image_layout)],
             immediate_size: 0,
         });
-        let blit_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("sinew blit"),
-            layout: Some(&blit_pipeline_layout),
+        let compose_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("sinew compose"),
+            layout: Some(&compose_layout),
             vertex: wgpu::VertexState {
-                module: &blit_module,
-                entry_point: Some("vs_blit"),
+                module: &scene_module,
+                entry_point: Some("vs_compose"),
                 compilation_options: wgpu::PipelineCompilationOptions::default(),
                 buffers: &[],
             },
@@ -471,8 +448,8 @@ impl ViewportResources {
             depth_stencil: None,
             multisample: wgpu::MultisampleState::default(),
             fragment: Some(wgpu::FragmentState {
-                module: &blit_module,
-                entry_point: Some("fs_blit"),
+                module: &scene_module,
+                entry_point: Some("fs_compose"),
                 compilation_options: wgpu::PipelineCompilationOptions::default(),
                 targets: &[Some(wgpu::ColorTargetState {
                     format: target_format,
@@ -484,12 +461,18 @@ impl ViewportResources {
             cache: None,
         });
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("sinew blit"),
+            label: Some("sinew viewport image"),
             mag_filter: wgpu::FilterMode::Linear,
             min_filter: wgpu::FilterMode::Linear,
             ..Default::default()
         });
-        let (mesh_vertices, mesh_indices) = capsule_mesh();
+        let (mut mesh_vertices, mut mesh_indices) = capsule_mesh(FINE);
+        let fine_indices = 0..mesh_indices.len() as u32;
+        let coarse_base_vertex = mesh_vertices.len() as i32;
+        let (coarse_vertices, coarse) = capsule_mesh(COARSE);
+        mesh_vertices.extend_from_slice(&coarse_vertices);
+        mesh_indices.extend_from_slice(&coarse);
+        let coarse_indices = fine_indices.end..mesh_indices.len() as u32;
         let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("sinew capsule vertices"),
             contents: bytemuck::cast_slice(&mesh_vertices),
@@ -504,14 +487,14 @@ impl ViewportResources {
         let instances = Self::instance_buffer(device, instance_capacity);
         Self {
             mesh_pipeline,
-            floor_pipeline,
-            sky_pipeline,
-            blit_pipeline,
-            blit_layout,
+            compose_pipeline,
+            image_layout,
             sampler,
             vertices,
             indices,
-            index_count: mesh_indices.len() as u32,
+            fine_indices,
+            coarse_indices,
+            coarse_base_vertex,
             instances,
             instance_capacity,
             uniforms,
@@ -575,9 +558,9 @@ impl ViewportResources {
             self.sample_count,
             wgpu::TextureUsages::RENDER_ATTACHMENT,
         );
-        let blit_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("sinew blit"),
-            layout: &self.blit_layout,
+        let compose_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("sinew viewport image"),
+            layout: &self.image_layout,
             entries: &[
                 wgpu::BindGroupEntry {
                     binding: 0,
@@ -594,7 +577,7 @@ impl ViewportResources {
             color,
             resolved,
             depth,
-            blit_bind_group,
+            compose_bind_group,
         });
     }
 
@@ -630,7 +613,7 @@ impl ViewportResources {
                 depth_slice: None,
                 resolve_target,
                 ops: wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                    load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
                     store: wgpu::StoreOp::Store,
                 },
             })],
@@ -646,17 +629,19 @@ impl ViewportResources {
             occlusion_query_set: None,
             multiview_mask: None,
         });
-        pass.set_bind_group(0, &self.uniform_bind_group, &[]);
-        pass.set_pipeline(&self.sky_pipeline);
-        pass.draw(0..3, 0..1);
-        pass.set_pipeline(&self.floor_pipeline);
-        pass.draw(0..6, 0..1);
         if !frame.instances.is_empty() {
+            pass.set_bind_group(0, &self.uniform_bind_group, &[]);
             pass.set_pipeline(&self.mesh_pipeline);
             pass.set_vertex_buffer(0, self.vertices.slice(..));
             pass.set_vertex_buffer(1, self.instances.slice(..));
             pass.set_index_buffer(self.indices.slice(..), wgpu::IndexFormat::Uint32);
-            pass.draw_indexed(0..self.index_count, 0, 0..frame.instances.len() as u32);
+            let (fine, all) = (frame.fine as u32, frame.instances.len() as u32);
+            if fine > 0 {
+                pass.draw_indexed(self.fine_indices.clone(), 0, 0..fine);
+            }
+            if all > fine {
+                pass.draw_indexed(self.coarse_indices.clone(), self.coarse_base_vertex, fine..all);
+            }
         }
     }
 }
@@ -699,8 +684,10 @@ pub fn install(render_state: &egui_wgpu::RenderState) -> u32 {
 
 /// One frame of the viewport, handed to egui as a paint callback.
 pub struct ViewportCallback {
-    /// The capsules.
+    /// The capsules: the first `fine` drawn with the fine mesh, the rest with the coarse one.
     pub instances: Vec<Instance>,
+    /// How many of `instances` take the fine mesh.
+    pub fine: usize,
     /// The shader constants.
     pub uniforms: Uniforms,
     /// The viewport size in physical pixels.
@@ -732,8 +719,9 @@ impl CallbackTrait for ViewportCallback {
             return;
         };
         let Some(targets) = &resources.targets else { return };
-        render_pass.set_pipeline(&resources.blit_pipeline);
-        render_pass.set_bind_group(0, &targets.blit_bind_group, &[]);
+        render_pass.set_pipeline(&resources.compose_pipeline);
+        render_pass.set_bind_group(0, &resources.uniform_bind_group, &[]);
+        render_pass.set_bind_group(1, &targets.compose_bind_group, &[]);
         render_pass.draw(0..3, 0..1);
     }
 }
@@ -743,9 +731,15 @@ mod tests {
     use super::*;
 
     #[test]
-    fn capsule_mesh_is_closed_and_outward() {
-        let (v, i) = capsule_mesh();
-        assert_eq!(v.len() as u32, 2 * (RINGS + 1) * (AROUND + 1));
+    fn capsule_meshes_are_closed_and_outward() {
+        for detail in [FINE, COARSE] {
+            capsule_mesh_is_closed_and_outward(detail);
+        }
+    }
+
+    fn capsule_mesh_is_closed_and_outward(detail: MeshDetail) {
+        let (v, i) = capsule_mesh(detail);
+        assert_eq!(v.len() as u32, 2 * (detail.rings + 1) * (detail.around + 1));
         assert!(i.iter().all(|&k| (k as usize) < v.len()));
         // Every non-degenerate triangle faces away from the axis (CCW seen from outside).
         for t in i.chunks(3) {
