@@ -10,6 +10,10 @@
 //! its 200 iterations, short of convergence, to a peak of 1.580 m, t_f 0.964 s, hip flexion
 //! 85.0° → 101.7° (more, not less as in the paper), knee 0.0° → +10.0° (straighter, at its
 //! range's end, not more flexed) and the peak at the last sample: not the paper's posture.
+//! The model has the paper's reason for it (`kick_final_posture.rs`: at the sketch's end the
+//! stretched hamstrings leave the hip no flexion torque to hold the leg; a flexed knee restores
+//! it), but the leg here is still rising at t_f, braked by the hamstrings, and nothing after t_f
+//! asks it to stop.
 //! Where it ends depends on the path of the unconverged optimizer: with the planted-foot rows
 //! stricter than K (the tolerance alone, so that the repaired start was outside them) it reached
 //! 1.386 m with the knee at +8.5°; with the planted-foot rows posed one dense row each
