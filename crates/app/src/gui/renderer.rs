@@ -635,7 +635,8 @@ impl ViewportResources {
             pass.set_vertex_buffer(0, self.vertices.slice(..));
             pass.set_vertex_buffer(1, self.instances.slice(..));
             pass.set_index_buffer(self.indices.slice(..), wgpu::IndexFormat::Uint32);
-            let (fine, all) = (frame.fine as u32, frame.instances.len() as u32);
+            let all = frame.instances.len() as u32;
+            let fine = frame.fine.min(frame.instances.len()) as u32;
             if fine > 0 {
                 pass.draw_indexed(self.fine_indices.clone(), 0, 0..fine);
             }
@@ -649,9 +650,9 @@ impl ViewportResources {
 /// Puts the viewport's GPU resources into egui's callback resources, with 4× MSAA on a GPU that
 /// supports it and none on a software rasterizer (lavapipe, llvmpipe: there it would take the
 /// cores the solver needs); `SINEW_MSAA=1` or `SINEW_MSAA=4` overrides. `SINEW_VIEWPORT_SCALE`
-/// (0.1 to 1, default 1) draws the scene at that fraction of the viewport's resolution and
-/// scales it up: a knob for slow software rasterizers (at 0.5 under lavapipe, a few ms a frame
-/// for a softer image). Returns the sample count.
+/// (0.1 to 1, default 1) draws the capsules at that fraction of the viewport's resolution and
+/// scales them up (the sky and floor stay at full resolution in the compose pass): a knob for
+/// slow software rasterizers. Returns the sample count.
 pub fn install(render_state: &egui_wgpu::RenderState) -> u32 {
     let software = render_state.adapter.get_info().device_type == wgpu::DeviceType::Cpu;
     let wanted = match std::env::var("SINEW_MSAA").ok().as_deref() {
