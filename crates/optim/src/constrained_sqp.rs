@@ -442,15 +442,17 @@ mod tests {
         }
     }
 
+    /// (a − 2)² + (b − 1)² and its gradient: on the unit disc, least at the point towards (2, 1).
+    fn towards_two_one(a: f64, b: f64) -> (f64, [f64; 2]) {
+        (
+            (a - 2.0).powi(2) + (b - 1.0).powi(2),
+            [2.0 * (a - 2.0), 2.0 * (b - 1.0)],
+        )
+    }
+
     #[test]
     fn finds_the_constrained_minimum() {
-        // min (a − 2)² + (b − 1)²: the unit-circle point towards (2, 1).
-        let problem = Disc::new(|a, b| {
-            (
-                (a - 2.0).powi(2) + (b - 1.0).powi(2),
-                [2.0 * (a - 2.0), 2.0 * (b - 1.0)],
-            )
-        });
+        let problem = Disc::new(towards_two_one);
         let solver = ConstrainedSqp::new(0.5, 10.0, Arc::new(AtomicBool::new(false)));
         let res = Executor::new(problem, solver)
             .configure(|s| s.param(vec![0.0, 0.0]).max_iters(100))
@@ -467,12 +469,7 @@ mod tests {
         // the first steps from the origin, a full trust region towards (2, 1), land there.
         let problem = Disc {
             hole: |x| x[0] > 0.95,
-            ..Disc::new(|a, b| {
-                (
-                    (a - 2.0).powi(2) + (b - 1.0).powi(2),
-                    [2.0 * (a - 2.0), 2.0 * (b - 1.0)],
-                )
-            })
+            ..Disc::new(towards_two_one)
         };
         let solver = ConstrainedSqp::new(1.0, 10.0, Arc::new(AtomicBool::new(false)));
         let res = Executor::new(problem, solver)

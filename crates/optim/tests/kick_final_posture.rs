@@ -12,9 +12,17 @@ use sinew_muscle::MuscleEdits;
 use sinew_optim::kick::{kick_dofs, kick_keyframes};
 use sinew_optim::sample::{BodySetup, SampleWorkspace, prepare_muscles};
 
-/// The right hip's muscle torque range (N·m, flexion positive) at the static posture `q`:
-/// Σ over the muscles of min and max of r·f over f ∈ [f^min, f^max] (fibres at rest, v = 0).
-fn hip_torque_range(setup: &BodySetup, ws: &mut SampleWorkspace, q: &[f64], hip: usize) -> (f64, f64) {
+/// What the right hip's muscles can do at a static posture (fibres at rest, v = 0).
+struct HipAt {
+    /// The torque range (N·m, flexion positive): Σ over the muscles of min and max of r·f over
+    /// f ∈ [f^min, f^max].
+    lo: f64,
+    hi: f64,
+    /// The hamstrings' passive force (N): their f^min, at activation 0.
+    hamstrings_passive: f64,
+}
+
+fn hip_at(setup: &BodySetup, ws: &mut SampleWorkspace, q: &[f64], hip: usize) -> HipAt {
     prepare_muscles(setup, ws, q, None).unwrap();
     let (mut lo, mut hi) = (0.0, 0.0);
     for m in 0..setup.model.muscles.len() {
@@ -23,16 +31,16 @@ fn hip_torque_range(setup: &BodySetup, ws: &mut SampleWorkspace, q: &[f64], hip:
         lo += a.min(b);
         hi += a.max(b);
     }
-    (lo, hi)
-}
-
-/// The hamstrings' passive force (N) at the prepared posture: their f^min at activation 0.
-fn hamstrings_passive(setup: &BodySetup, ws: &SampleWorkspace) -> f64 {
     let group = setup
         .model
         .group("hamstrings_r")
         .expect("the model's hamstrings_r group");
-    group.muscles.iter().map(|&m| ws.limits.min[m]).sum()
+    let hamstrings_passive = group.muscles.iter().map(|&m| ws.limits.min[m]).sum();
+    HipAt {
+        lo,
+        hi,
+        hamstrings_passive,
+    }
 }
 
 #[test]
@@ -61,8 +69,11 @@ fn the_sketched_kick_end_cannot_be_held_because_of_the_hamstrings() {
     let hold = needed(&q, &mut data);
     assert!(hold > 20.0, "the raised leg's weight needs {hold} N·m of hip flexion");
 
-    let (lo, hi) = hip_torque_range(&setup, &mut ws, &q, hip);
-    let passive = hamstrings_passive(&setup, &ws);
+    let HipAt {
+        lo,
+        hi,
+        hamstrings_passive: passive,
+    } = hip_at(&setup, &mut ws, &q, hip);
     eprintln!(
         "Fig. 7b: hip torque range [{lo:.0}, {hi:.0}] N·m, holding needs {hold:.0}; \
          hamstrings' passive force {passive:.0} N"
@@ -75,8 +86,7 @@ fn the_sketched_kick_end_cannot_be_held_because_of_the_hamstrings() {
 
     // Standing (the kick's start): the hamstrings are slack.
     let standing = model.default_coordinates();
-    hip_torque_range(&setup, &mut ws, &standing, hip);
-    let slack = hamstrings_passive(&setup, &ws);
+    let slack = hip_at(&setup, &mut ws, &standing, hip).hamstrings_passive;
     assert!(
         passive > 10.0 * slack.max(1.0),
         "passive {passive} N at Fig. 7b against {slack} N standing"
@@ -86,8 +96,8 @@ fn the_sketched_kick_end_cannot_be_held_because_of_the_hamstrings() {
     let mut bent = q.clone();
     bent[knee] = -40f64.to_radians();
     let hold_bent = needed(&bent, &mut data);
-    let (_, hi_bent) = hip_torque_range(&setup, &mut ws, &bent, hip);
-    let passive_bent = hamstrings_passive(&setup, &ws);
+    let at_bent = hip_at(&setup, &mut ws, &bent, hip);
+    let (hi_bent, passive_bent) = (at_bent.hi, at_bent.hamstrings_passive);
     eprintln!(
         "knee flexed 40°: up to {hi_bent:.0} N·m of flexion, holding needs {hold_bent:.0}; \
          hamstrings' passive force {passive_bent:.0} N"
@@ -100,7 +110,7 @@ fn the_sketched_kick_end_cannot_be_held_because_of_the_hamstrings() {
     edits.remove_group(&model, "hamstrings_r").unwrap();
     let without = BodySetup::new(model.clone(), edits).unwrap();
     let mut ws_without = SampleWorkspace::new(&without);
-    let (_, hi_without) = hip_torque_range(&without, &mut ws_without, &q, hip);
+    let hi_without = hip_at(&without, &mut ws_without, &q, hip).hi;
     eprintln!("without the hamstrings: up to {hi_without:.0} N·m of flexion");
     assert!(
         hi_without > hold,
