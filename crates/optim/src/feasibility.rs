@@ -27,6 +27,21 @@ use crate::sample::{
 /// Step of the one-sided differences of the cheap per-sample parts.
 const STEP: f64 = 1e-6;
 
+/// The step of the one-sided difference in coordinate `c` at `value`: +[`STEP`], or −STEP where
+/// that would leave the coordinate's range. The model is defined inside the range only, and is
+/// not continuous across its ends: gait2392's hamstrings and gracilis have conditional path
+/// points active up to exactly the knee's extension limit (10°), so a forward difference at a
+/// fully extended knee (where the kick optimization puts it) sees the path jump, semimembranosus'
+/// passive force by ~200 N, and reported gradients of K ~250× the true ones (measured against
+/// central differences of the whole motion's K with the fibre lengths replayed).
+fn inward_step(c: &sinew_core::model::Coordinate, value: f64) -> f64 {
+    if value + STEP > c.range[1] && value - STEP >= c.range[0] {
+        -STEP
+    } else {
+        STEP
+    }
+}
+
 /// A motion feasibility problem: the body, which model coordinates the motion moves, the
 /// contact schedule, the samples and the bounds on x.
 #[derive(Clone)]
@@ -764,14 +779,15 @@ impl FeasibilityProblem {
         scratch.limits.min.copy_from_slice(&base.min);
         scratch.limits.max.copy_from_slice(&base.max);
         for (d, &c) in self.dofs.iter().enumerate() {
-            qp[c] = q[c] + STEP;
+            let h = inward_step(&body.model.coordinates[c], q[c]);
+            qp[c] = q[c] + h;
             prepare_dynamics(body, scratch, &qp, qd, qdd, stance, planted);
             let crossing = body.plan.muscles_crossing(c);
             let crossed = !crossing.is_empty() && body.muscle_dofs.contains(&c);
             if crossed {
                 prepare_muscles_crossing(body, scratch, &qp, dt, c)?;
             }
-            let gq = self.delta_k(base, scratch, crossed) / STEP;
+            let gq = self.delta_k(base, scratch, crossed) / h;
             // The cuts: the arms and limits in the workspace are the base's but for the crossing
             // muscles'.
             let (arms, min, max) = if crossed {
@@ -780,7 +796,7 @@ impl FeasibilityProblem {
                 (&base.terms.arms, &base.min, &base.max)
             };
             for ((n, row), at_base) in cuts.normals.iter().zip(cuts.gradients.iter_mut()).zip(&c0) {
-                let dc = (cut_value(pattern, n, &scratch.terms.tau_rows, arms, min, max, &mut a) - at_base) / STEP;
+                let dc = (cut_value(pattern, n, &scratch.terms.tau_rows, arms, min, max, &mut a) - at_base) / h;
                 for (k, v) in at.value.iter().enumerate() {
                     row[d * m + at.first + k] += dc * v;
                 }
@@ -794,14 +810,14 @@ impl FeasibilityProblem {
                 }
                 scratch.terms.arms.clone_from(&base.terms.arms);
             }
-            let zq = (scratch.terms.zmp_distance - z0) / STEP;
+            let zq = (scratch.terms.zmp_distance - z0) / h;
             for a in 0..4 {
                 let j = d * m + at.first + a;
                 g[j] += gq * at.value[a];
                 gz[j] += zq * at.value[a];
                 // Foot positions depend on q only.
                 for (r, row) in gp.iter_mut().enumerate() {
-                    row[j] = (scratch.terms.planted_residual[r] - base.terms.planted_residual[r]) / STEP * at.value[a];
+                    row[j] = (scratch.terms.planted_residual[r] - base.terms.planted_residual[r]) / h * at.value[a];
                 }
             }
             qp[c] = q[c];

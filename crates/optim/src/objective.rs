@@ -112,7 +112,10 @@ impl Objective {
                     let x0 = motion.to_vector();
                     let mut probe = motion.clone();
                     for (k, gk) in g.iter_mut().enumerate() {
-                        let h = 1e-6 * (1.0 + x0[k].abs());
+                        // Inward at the upper bound (a joint's range end): the muscle paths
+                        // are not continuous past it (see `feasibility::inward_step`).
+                        let step = 1e-6 * (1.0 + x0[k].abs());
+                        let h = if x0[k] + step > problem.upper[k] { -step } else { step };
                         let mut x = x0.clone();
                         x[k] += h;
                         probe.set_from_vector(&x);

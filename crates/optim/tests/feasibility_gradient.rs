@@ -106,3 +106,59 @@ fn gradients_are_bit_identical_whatever_the_thread_count() {
         }
     }
 }
+
+#[test]
+fn gradients_at_a_coordinates_range_end_are_taken_from_inside_it() {
+    // gait2392's hamstrings and gracilis have conditional path points active up to exactly the
+    // knee's extension limit (10°): past it their paths jump by ~3 mm, the semimembranosus'
+    // passive force by ~200 N. With the right knee at that limit at every sample, a forward
+    // difference in the knee sees the jump; ∇Kᵢ must be the derivative from inside the range,
+    // here against a second-order backward difference of Kᵢ (previous fibre lengths held).
+    let model = default_model();
+    let mut motion = kick_motion(&model).unwrap();
+    let dofs = kick_dofs(&model);
+    let knee = model.coordinate_index("knee_angle_r").unwrap();
+    let d = dofs.iter().position(|&c| c == knee).unwrap();
+    let top = model.coordinates[knee].range[1];
+    let m = motion.control_points;
+    let mut x0 = motion.to_vector();
+    x0[d * m..(d + 1) * m].fill(top);
+    motion.set_from_vector(&x0);
+    let body = BodySetup::new(model.clone(), MuscleEdits::for_model(&model)).unwrap();
+    let problem = FeasibilityProblem::new(body, dofs, &motion, kick_schedule(), 9, (0.3, 3.0)).unwrap();
+    let mut ws = SampleWorkspace::new(&problem.body);
+    let mut scratch = SampleWorkspace::new(&problem.body);
+    let mut eval = Evaluation::default();
+    problem
+        .evaluate(&motion, &mut ws, &mut scratch, true, &mut eval)
+        .unwrap();
+    let mut probe = SampleWorkspace::new(&problem.body);
+    let mut checked = 0;
+    for i in 0..problem.n_samples {
+        problem.replay_samples_before(&motion, i, &mut probe).unwrap();
+        let previous = probe.limits.clone();
+        let mut k_at = |j: usize, delta: f64| {
+            let mut mo = motion.clone();
+            let mut x = x0.clone();
+            x[j] += delta;
+            mo.set_from_vector(&x);
+            probe.limits = previous.clone();
+            problem.sample_k(&mo, i, &mut probe).unwrap().k
+        };
+        for j in d * m..(d + 1) * m {
+            let g = eval.gradients[i][j];
+            if g == 0.0 {
+                continue;
+            }
+            let h = 1e-5;
+            let backward = (3.0 * k_at(j, 0.0) - 4.0 * k_at(j, -h) + k_at(j, -2.0 * h)) / (2.0 * h);
+            assert!(
+                (g - backward).abs() <= 0.02 * backward.abs() + 1e-3,
+                "sample {i}, knee control point {}: gradient {g} vs backward difference {backward}",
+                j - d * m
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 10, "{checked}");
+}
