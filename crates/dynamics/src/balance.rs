@@ -197,19 +197,51 @@ fn segment_distance(p: DVec2, a: DVec2, b: DVec2) -> f64 {
     (p - (a + ab * t)).length()
 }
 
-/// The balance term `s` of eq 16: the least extra horizontal moment (N·m) the supporting feet
-/// would need. With support and a ZMP: `f_y · dist(ZMP, polygon)` (0 inside). Without support,
-/// or when the ground would have to pull (no ZMP): the horizontal moment about the centre of
-/// mass's floor projection plus the force magnitude times 1 m — nothing of the wrench can be
-/// supplied, so all of it counts.
+/// Where the horizontal ground force starts to count in [`balance_term`]: beyond this many
+/// times the vertical force. The paper's `s` ignores friction (the feet supply any horizontal
+/// force while they press on the floor); a ratio keeps that for every motion that presses
+/// (walking needs under 0.5, the repaired examples under 0.5) and makes the horizontal force
+/// count continuously as the vertical force vanishes, instead of at once. It is no friction
+/// model: a physical friction cone (μ ≈ 1) changed the repair's path from the gait sketch, whose
+/// first iterates ask for horizontal forces beyond the vertical, and its result (max K 60
+/// against ≤ 1).
+pub const HORIZONTAL_FORCE_RATIO: f64 = 10.0;
+
+/// The balance term `s` of eq 16: what of the ground wrench the supporting feet cannot supply,
+/// in N·m (forces count times 1 m). With support:
+///
+/// `s = min_{c ∈ polygon} |n_h(c)| + max(0, |f_h| − ρ·max(f_y, 0)) + max(0, −f_y)`,
+///
+/// with `n_h(c)` the horizontal moment about floor point c and ρ = [`HORIZONTAL_FORCE_RATIO`].
+/// For `f_y > 0` the first term is the paper's `f_y · dist(ZMP, polygon)` (0 inside), since
+/// `|n_h(c)| = |f_y| · |ZMP − c|`. Without support: the horizontal moment about the centre of
+/// mass's floor projection plus the force magnitude — nothing of the wrench can be supplied.
+///
+/// Sinew's departure from eq 16 as written (`f_y · dist` alone, whatever the vertical force):
+/// that has no value once the ground would have to pull (no ZMP), and the earlier choice there,
+/// the unsupported formula, jumped as `f_y` crossed 0: the horizontal force, supplied free at
+/// any `f_y > 0`, counted whole below it. On a captured walk the repair stopped at that jump (a
+/// stance sample in free fall, s 1.7 → 64 N·m over a step of 10⁻⁶ in x). Now the horizontal
+/// force's share grows continuously as `f_y` falls below `|f_h|/ρ`, and the moment term is
+/// continuous through `f_y = 0`, where it is `|n_h|` from either side.
 pub fn balance_term(wrench: &Force, polygon: &SupportPolygon, com: DVec3, supported: bool) -> f64 {
-    match (supported, zmp(wrench)) {
-        (true, Some(p)) => wrench.force.y * polygon.distance(DVec2::new(p.x, p.z)),
-        _ => {
-            let m = wrench.moment_about(DVec3::new(com.x, 0.0, com.z));
-            (m.x * m.x + m.z * m.z).sqrt() + wrench.force.length()
-        }
+    let f = wrench.force;
+    if !supported || polygon.vertices.is_empty() {
+        let m = wrench.moment_about(DVec3::new(com.x, 0.0, com.z));
+        return (m.x * m.x + m.z * m.z).sqrt() + f.length();
     }
+    let fy = f.y;
+    let moment = if fy.abs() > MIN_VERTICAL_FORCE {
+        let n = wrench.moment;
+        fy.abs() * polygon.distance(DVec2::new(n.z / fy, -n.x / fy))
+    } else {
+        // |n_h(c)| changes by at most |f_y| times the polygon's size between its points.
+        let c = polygon.vertices[0];
+        let m = wrench.moment_about(DVec3::new(c.x, 0.0, c.y));
+        (m.x * m.x + m.z * m.z).sqrt()
+    };
+    let horizontal = (f.x * f.x + f.z * f.z).sqrt();
+    moment + (horizontal - HORIZONTAL_FORCE_RATIO * fy.max(0.0)).max(0.0) + (-fy).max(0.0)
 }
 
 /// Weights of the paper's double-support rule (§5.2): each foot carries a share proportional to

@@ -167,3 +167,69 @@ fn reapplying_the_loads_equals_a_full_rnea_with_them() {
     // And the loads carry the whole wrench: the floating-base rows vanish.
     assert!(full[..6].iter().all(|t| t.abs() < 1e-9), "{:?}", &full[..6]);
 }
+
+/// The quiet-standing ground wrench with its vertical force replaced by `fy` (same moment
+/// about the ground origin, a horizontal force added).
+fn wrench_with_vertical_force(
+    w: &sinew_dynamics::spatial::Force,
+    fy: f64,
+    horizontal: DVec3,
+) -> sinew_dynamics::spatial::Force {
+    sinew_dynamics::spatial::Force {
+        moment: w.moment,
+        force: DVec3::new(horizontal.x, fy, horizontal.z),
+    }
+}
+
+#[test]
+fn s_is_continuous_as_the_vertical_force_vanishes() {
+    // Quiet standing's moment about the ground origin (the ZMP under the centre of mass), a
+    // 60 N horizontal force, and the vertical force swept through 0: s must not jump where the
+    // ZMP stops existing (before, the unsupported formula took over there and added |f| whole).
+    let mut s = setup();
+    let q = s.model.default_coordinates();
+    let (_, _, com) = static_s(&mut s, &q);
+    let zero = vec![0.0; s.tree.nv];
+    rnea(&s.tree, &mut s.data, &q, &zero, &zero, &[]);
+    let w = ground_wrench(&s.tree, &s.data);
+    let weight = w.force.y;
+    let push = DVec3::new(60.0, 0.0, 0.0);
+    let at = |fy: f64| balance_term(&wrench_with_vertical_force(&w, fy, push), &s.polygon, com, true);
+    let forces = [1e-3, 1e-5, 2e-6, 5e-7, 0.0, -5e-7, -2e-6, -1e-5, -1e-3];
+    let values: Vec<f64> = forces.iter().map(|&fy| at(fy)).collect();
+    // Lipschitz in f_y: the force terms change at most ρ + 1 per newton, the moment term by
+    // the polygon's size (under 1 m) per newton.
+    let slope = sinew_dynamics::balance::HORIZONTAL_FORCE_RATIO + 2.0;
+    for (f, v) in forces.windows(2).zip(values.windows(2)) {
+        assert!(
+            (v[0] - v[1]).abs() <= slope * (f[0] - f[1]).abs() + 1e-9,
+            "s jumps: {values:?}"
+        );
+    }
+    // At f_y = 0 nothing presses: the whole horizontal moment and the whole force count.
+    let n = w.moment;
+    let c = s.polygon.vertices[0];
+    let about_c = wrench_with_vertical_force(&w, 0.0, push).moment_about(DVec3::new(c.x, 0.0, c.y));
+    assert!(n.length() > 10.0, "quiet standing has a moment about the origin: {n}");
+    let expected = (about_c.x.powi(2) + about_c.z.powi(2)).sqrt() + 60.0;
+    assert!((values[4] - expected).abs() < 1e-9, "{values:?} vs {expected}");
+    // With the body's weight on the feet 60 N is supplied: s = 0, as standing still; beyond
+    // the ratio only the excess counts.
+    assert_eq!(at(weight), 0.0);
+    let mu = sinew_dynamics::balance::HORIZONTAL_FORCE_RATIO;
+    let tangential = |f: f64| {
+        balance_term(
+            &wrench_with_vertical_force(&w, weight, DVec3::new(f, 0.0, 0.0)),
+            &s.polygon,
+            com,
+            true,
+        )
+    };
+    // (The ZMP stays inside: the moment is the one the weight makes about the centre of mass.)
+    assert!((tangential(mu * weight + 25.0) - 25.0).abs() < 1e-9);
+    // A ground that must pull supplies nothing of the force: the pull and the whole horizontal
+    // force count, besides the moment about the polygon's most favourable point.
+    let moment_part = 50.0 * s.polygon.distance(DVec2::new(n.z / -50.0, -n.x / -50.0));
+    assert!(moment_part > 0.0);
+    assert!((at(-50.0) - (moment_part + 60.0 + 50.0)).abs() < 1e-9, "{}", at(-50.0));
+}

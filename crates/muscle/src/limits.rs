@@ -273,6 +273,17 @@ impl ForceLimits {
             self.round::<true, FIXED>(hill, edits, &mut lanes.active, &mut error);
             self.round::<false, FIXED>(hill, edits, &mut lanes.passive, &mut error);
         }
+        // f^max ≥ f^min holds exactly (the active force is ≥ 0), but each is an equilibrium
+        // solved to its own tolerance: where the active force vanishes (a fibre beyond the
+        // active force-length curve, or shortening at v_max) the two coincide, and rounding can
+        // put f^max a few 10⁻¹³ N below f^min, which no force sharing accepts as bounds (a
+        // captured walk's repair ended on such a sample). The interval is closed there.
+        for k in 0..count {
+            let m = only.map_or(k, |list| list[k]);
+            if self.max[m] < self.min[m] {
+                self.max[m] = self.min[m];
+            }
+        }
         match error {
             Some((_, e)) => Err(e),
             None => Ok(()),

@@ -586,3 +586,46 @@ fn batched_limits_equal_the_per_muscle_solves() {
         }
     }
 }
+
+#[test]
+fn the_force_limits_are_an_interval_even_where_the_active_force_vanishes() {
+    // Fibres made to shorten at up to 3 v_max (previous fibre lengths longer than the current
+    // ones by up to 3 v_max Δt): where the shortening reaches v_max the active force is zero and
+    // f^max = f^min, both solved to their own tolerance. The force sharing refuses bounds with
+    // f^max < f^min, so the limits must keep the order there too.
+    let model = default_model();
+    let plan = GeometryPlan::new(&model).unwrap();
+    let mut geo = MuscleGeometry::new(&model, &plan);
+    let hill = HillModel::new(&model).unwrap();
+    let edits = MuscleEdits::for_model(&model);
+    let mut limits = ForceLimits::new(&hill);
+    let q = model.default_coordinates();
+    geo.update(&model, &plan, &q);
+    let dt = 0.02;
+    limits.compute(&hill, &geo.lengths, Some(dt), &edits).unwrap();
+    let at_rest = limits.fiber_length_at_max.clone();
+    let mut coinciding = 0;
+    for k in 0..=300 {
+        for (m, mt) in hill.muscles.iter().enumerate() {
+            limits.previous_fiber_length[m] = at_rest[m] + k as f64 * 0.01 * mt.max_fiber_velocity() * dt;
+        }
+        limits.has_previous = true;
+        limits.compute(&hill, &geo.lengths, Some(dt), &edits).unwrap();
+        for m in 0..hill.len() {
+            assert!(
+                limits.max[m] >= limits.min[m],
+                "{}: f^max {} < f^min {}",
+                model.muscles[m].name,
+                limits.max[m],
+                limits.min[m]
+            );
+            if limits.max[m] - limits.min[m] < 1e-9 * hill.muscles[m].max_isometric_force {
+                coinciding += 1;
+            }
+        }
+    }
+    assert!(
+        coinciding > 100,
+        "the sweep reached the vanishing active force only {coinciding} times"
+    );
+}
