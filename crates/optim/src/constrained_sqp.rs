@@ -239,7 +239,15 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
                 trust,
             )
         };
-        let step = with_hessian_restart(&mut self.hessian, |h| solve(h, &rhs)).map_err(ArgminError::msg)?;
+        let step = match with_hessian_restart(&mut self.hessian, |h| solve(h, &rhs)) {
+            Ok(step) => step,
+            Err(e) => {
+                // As the minimax SQP: a step QP Clarabel cannot solve ends the run on its best
+                // iterate, saying why.
+                self.stop = Some(TerminationReason::SolverExit(format!("the step QP failed: {e}")));
+                return Ok((state.param(x).cost(merit), None));
+            }
+        };
         let max_mu = step.multipliers.iter().copied().fold(0.0, f64::max);
         if max_mu > 0.5 * self.penalty {
             self.penalty = 2.0 * max_mu.max(self.penalty);

@@ -230,10 +230,18 @@ impl<O: MinimaxProblem> Solver<O, SqpState> for MinimaxSqp {
         let x = state.take_param().ok_or_else(|| ArgminError::msg("no x"))?;
         let phi = max_of(&self.k);
         let trust = self.trust;
-        let step = with_hessian_restart(&mut self.hessian, |h| {
+        let step = match with_hessian_restart(&mut self.hessian, |h| {
             solve_step_scaled(h, &self.k, &self.g, &x, op.lower(), op.upper(), op.ties(), trust)
-        })
-        .map_err(ArgminError::msg)?;
+        }) {
+            Ok(step) => step,
+            Err(e) => {
+                // Clarabel can fail numerically on a step QP (a nearly degenerate one: every
+                // coordinate's range a few mrad wide, say); the run then ends on its best iterate
+                // and says why, rather than losing it.
+                self.stop = Some(TerminationReason::SolverExit(format!("the step QP failed: {e}")));
+                return Ok((state.param(x).cost(phi), None));
+            }
+        };
         let predicted = step.gamma - phi;
         if predicted > -1e-14 * phi.abs().max(1e-300) {
             self.stop = Some(TerminationReason::SolverConverged);

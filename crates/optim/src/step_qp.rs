@@ -71,13 +71,14 @@ pub const HESSIAN_NOT_POSITIVE_DEFINITE: &str = "the quasi-Newton matrix is not 
 /// The error of a step QP whose quasi-Newton matrix is numerically singular.
 pub const HESSIAN_SINGULAR: &str = "the quasi-Newton matrix is singular";
 
-/// Whether a step QP failed on its quasi-Newton matrix (not on the problem).
+/// Whether a step QP failed on its quasi-Newton matrix (not on the problem), or numerically in
+/// Clarabel, which an ill-conditioned quasi-Newton matrix also causes.
 fn failed_on_hessian(error: &str) -> bool {
-    error == HESSIAN_NOT_POSITIVE_DEFINITE || error == HESSIAN_SINGULAR
+    error == HESSIAN_NOT_POSITIVE_DEFINITE || error == HESSIAN_SINGULAR || error.ends_with("NumericalError")
 }
 
-/// Runs `solve` (a step QP) with `hessian`; when it fails on the quasi-Newton matrix, restarts
-/// the approximation from H = I and runs it once more.
+/// Runs `solve` (a step QP) with `hessian`; when it fails on the quasi-Newton matrix (or
+/// numerically), restarts the approximation from H = I and runs it once more.
 pub fn with_hessian_restart<T>(
     hessian: &mut BlockBfgs,
     solve: impl Fn(&BlockBfgs) -> Result<T, String>,
