@@ -7,8 +7,11 @@
 //! μ_hiᵀ d(f^max/F0) + d(the rest of K)`, and dτ, dR, df^{min,max} and the rest come from
 //! one-sided differences of the cheap parts (dynamics, geometry, Hill equilibria — never the
 //! QP) in each DOF's q, q̇, q̈ and in the sample interval. B-spline local support then maps
-//! them to the 4 control points per DOF that touch the sample, and to t_f. The previous fibre
-//! lengths are held fixed while differentiating (DESIGN §5).
+//! them to the 4 control points per DOF that touch the sample, and to t_f. Kᵢ also depends on
+//! the samples before it through the previous fibre lengths (eq 5); a history term carries
+//! their derivatives forward (`FeasibilityProblem::add_history_terms`), where DESIGN §5 held
+//! them fixed: at the kick's stalled optimum that left the gradients of the samples on their
+//! bound up to 2.7× off (5× on a captured walk's repair).
 
 use sinew_core::kinematics::{KinematicsData, update_kinematics};
 
@@ -26,6 +29,9 @@ use crate::sample::{
 
 /// Step of the one-sided differences of the cheap per-sample parts.
 const STEP: f64 = 1e-6;
+
+/// Step (m) of the one-sided differences in the previous fibre lengths (a fibre is 2–50 cm).
+const FIBER_STEP: f64 = 1e-7;
 
 /// The step of the one-sided difference in coordinate `c` at `value`: +[`STEP`], or −STEP where
 /// that would leave the coordinate's range. The model is defined inside the range only, and is
@@ -201,6 +207,21 @@ impl SampleBase {
     }
 }
 
+/// How one sample's fibre lengths at f^min and f^max, and the limits themselves, move with the
+/// sample's variables and with the previous fibre lengths: what the history term of the
+/// gradients (see [`FeasibilityProblem::add_history_terms`]) carries from sample to sample.
+#[derive(Clone, Debug, Default)]
+pub struct FiberSensitivity {
+    /// Per motion DOF: (muscle, ∂l^m(f^max)/∂q, ∂l^m(f^min)/∂q) of the muscles whose geometry
+    /// the DOF's coordinate moves.
+    by_dof: Vec<Vec<(usize, f64, f64)>>,
+    /// Per muscle: ∂l^m(f^max)/∂Δt, ∂l^m(f^min)/∂Δt.
+    by_dt: Vec<[f64; 2]>,
+    /// Per muscle: ∂f^max/∂l^m_prev, ∂f^min/∂l^m_prev (N/m), ∂l^m(f^max)/∂l^m_prev,
+    /// ∂l^m(f^min)/∂l^m_prev; zero at a static sample.
+    by_previous: Vec<[f64; 4]>,
+}
+
 /// The face cuts whose gradients one sample's gradient pass also computes.
 struct Cuts<'a> {
     normals: &'a [Vec<f64>],
@@ -225,6 +246,13 @@ pub struct Evaluation {
     /// ∇ of each face cut (per sample, per normal given to
     /// [`FeasibilityProblem::gradients_with_cuts`]; none otherwise).
     pub cut_gradients: Vec<Vec<Vec<f64>>>,
+    /// Per sample, for the history term of the gradients.
+    fibers: Vec<FiberSensitivity>,
+    /// Scratch of the history term: ∂l_prev/∂x, one row per muscle, and the next sample's.
+    history: Vec<f64>,
+    history_next: Vec<f64>,
+    /// Per muscle at the sample being carried: 0 at f^max, 1 at f^min (or removed), 2 between.
+    history_limits: Vec<u8>,
 }
 
 impl Evaluation {
@@ -617,6 +645,7 @@ impl FeasibilityProblem {
         out.zmp_gradients.resize(n, Vec::new());
         out.planted_gradients.resize(n, Vec::new());
         out.cut_gradients.resize(n, Vec::new());
+        out.fibers.resize(n, FiberSensitivity::default());
         for i in 0..n {
             out.cut_gradients[i].resize(normals_of(i).len(), Vec::new());
             for row in out.cut_gradients[i].iter_mut() {
@@ -649,22 +678,143 @@ impl FeasibilityProblem {
                 .zip(out.planted_gradients.par_chunks_mut(chunk))
                 .zip(out.bases.par_chunks(chunk))
                 .zip(out.cut_gradients.par_chunks_mut(chunk))
+                .zip(out.fibers.par_chunks_mut(chunk))
                 .zip(scratches.into_par_iter())
                 .enumerate()
-                .try_for_each(|(c, (((((g, gz), gp), bases), gc), scratch))| {
+                .try_for_each(|(c, ((((((g, gz), gp), bases), gc), fib), scratch))| {
                     for (k, base) in bases.iter().enumerate() {
                         let cuts = Cuts {
                             normals: normals_of(c * chunk + k),
                             gradients: &mut gc[k],
                         };
-                        self.sample_gradient(base, scratch, t_f, &mut g[k], &mut gz[k], &mut gp[k], cuts)
+                        self.sample_gradient(base, scratch, t_f, &mut g[k], &mut gz[k], &mut gp[k], cuts, &mut fib[k])
                             .map_err(|e| format!("sample {} (u = {:.3}) gradient: {e}", c * chunk + k, base.u))?;
                     }
                     Ok::<(), String>(())
                 })
         };
         scratch.helpers = pool;
-        result
+        result?;
+        self.add_history_terms(t_f, out);
+        Ok(())
+    }
+
+    /// Adds to each ∇Kᵢ what the per-sample gradients hold fixed: Kᵢ depends on the previous
+    /// fibre lengths (eq 5's fibre velocity in f^max and f^min), and they on the samples before
+    /// (forward repetition, §5.3: the fibre length at which the tendon carries the solved
+    /// force). Carried forward as D_i = ∂l_prev,i/∂x, one row per muscle:
+    ///
+    /// * a muscle at its f^max (or f^min, or removed) at sample i continues from the fibre
+    ///   length of that limit's equilibrium, whose derivatives the gradient pass measured (its
+    ///   own q and Δt, and the previous fibre length, which chains D_{i−1});
+    /// * a muscle between its limits continues from the fibre length at its solved force, taken
+    ///   as held: the tendon keeps its length, so the fibre takes the musculotendon's change,
+    ///   `∂l^m = cos α ∂l^mt = −cos α · r ∂q`. (The force's own change would need the QP's
+    ///   solution sensitivity; left out.)
+    ///
+    /// Then `∇Kᵢ += Σ_m (μ_lo,m ∂f^min_m/∂l_prev − μ_hi,m ∂f^max_m/∂l_prev)/F0_m · D_i[m]`, the
+    /// envelope theorem as for the other limit changes.
+    ///
+    /// Measured on the kick's optimization where it stalls: held, the gradients of the samples
+    /// on their bound were up to 2.7× off central differences of the whole pass; on a captured
+    /// walk's repair up to 5×, some with the wrong sign.
+    fn add_history_terms(&self, t_f: f64, out: &mut Evaluation) {
+        let n = self.n_samples;
+        let nv = self.n_variables();
+        let nm = self.body.hill.muscles.len();
+        let cp = self.control_points;
+        let mut d = std::mem::take(&mut out.history);
+        let mut next = std::mem::take(&mut out.history_next);
+        let mut limit = std::mem::take(&mut out.history_limits);
+        limit.resize(nm, 2);
+        d.clear();
+        d.resize(nm * nv, 0.0);
+        next.clear();
+        next.resize(nm * nv, 0.0);
+        let f0 = |m: usize| self.body.model.muscles[m].max_isometric_force;
+        for i in 0..n {
+            let base = &out.bases[i];
+            let fib = &out.fibers[i];
+            let chained = base.has_previous && base.dt.is_some();
+            if chained {
+                let sol = &base.solution;
+                let g = &mut out.gradients[i];
+                for m in 0..nm {
+                    let [dfmax, dfmin, _, _] = fib.by_previous[m];
+                    let c = (sol.dual_lower[m] * dfmin - sol.dual_upper[m] * dfmax) / f0(m);
+                    if c != 0.0 {
+                        for (gj, dj) in g.iter_mut().zip(&d[m * nv..(m + 1) * nv]) {
+                            *gj += c * dj;
+                        }
+                    }
+                }
+            }
+            if i + 1 == n {
+                break;
+            }
+            // Which state each muscle continues from.
+            let at = self.basis.evaluate(base.u);
+            let dt_per_t_f = base.dt.map_or(0.0, |dt| dt / t_f);
+            let next_previous = &out.bases[i + 1].previous;
+            next.fill(0.0);
+            for (m, which) in limit.iter_mut().enumerate() {
+                let tol = 1e-6 * f0(m);
+                let f = base.forces[m];
+                *which = if self.body.edits.factor(m) == 0.0 || f - base.min[m] <= tol {
+                    1
+                } else if base.max[m] - f <= tol {
+                    0
+                } else {
+                    2
+                };
+                if *which < 2 {
+                    let k = *which as usize;
+                    let row = &mut next[m * nv..(m + 1) * nv];
+                    if chained {
+                        let a = fib.by_previous[m][2 + k];
+                        if a != 0.0 {
+                            for (r, dj) in row.iter_mut().zip(&d[m * nv..(m + 1) * nv]) {
+                                *r = a * dj;
+                            }
+                        }
+                    }
+                    if base.dt.is_some() {
+                        row[nv - 1] += fib.by_dt[m][k] * dt_per_t_f;
+                    }
+                }
+            }
+            for (dof, list) in fib.by_dof.iter().enumerate() {
+                for &(m, dmax, dmin) in list {
+                    let v = match limit[m] {
+                        0 => dmax,
+                        1 => dmin,
+                        _ => continue,
+                    };
+                    for (k, w) in at.value.iter().enumerate() {
+                        next[m * nv + dof * cp + at.first + k] += v * w;
+                    }
+                }
+            }
+            for (row, &c) in self.body.muscle_dofs.iter().enumerate() {
+                let Some(dof) = self.dofs.iter().position(|&x| x == c) else {
+                    continue;
+                };
+                for (k, &m) in self.body.pattern.muscles_of_dof[row].iter().enumerate() {
+                    if limit[m] < 2 {
+                        continue;
+                    }
+                    let cos = self.body.hill.muscles[m].pennation_angle(next_previous[m]).cos();
+                    let v = -cos * base.terms.arms[row][k];
+                    for (kk, w) in at.value.iter().enumerate() {
+                        next[m * nv + dof * cp + at.first + kk] += v * w;
+                    }
+                }
+            }
+            std::mem::swap(&mut d, &mut next);
+        }
+        out.history = d;
+        out.history_next = next;
+        out.history_limits = limit;
     }
 
     fn delta_k(&self, base_sample: &SampleBase, scratch: &SampleWorkspace, muscles: bool) -> f64 {
@@ -700,6 +850,7 @@ impl FeasibilityProblem {
         gz: &mut [f64],
         gp: &mut [Vec<f64>],
         cuts: Cuts<'_>,
+        fib: &mut FiberSensitivity,
     ) -> Result<(), String> {
         let body = &self.body;
         let pattern = &body.pattern.muscles_of_dof;
@@ -778,7 +929,14 @@ impl FeasibilityProblem {
         // base sample's and each direction puts back what it changed.
         scratch.limits.min.copy_from_slice(&base.min);
         scratch.limits.max.copy_from_slice(&base.max);
+        let n_muscles = base.min.len();
+        fib.by_dof.resize(self.dofs.len(), Vec::new());
+        fib.by_dt.clear();
+        fib.by_dt.resize(n_muscles, [0.0; 2]);
+        fib.by_previous.clear();
+        fib.by_previous.resize(n_muscles, [0.0; 4]);
         for (d, &c) in self.dofs.iter().enumerate() {
+            fib.by_dof[d].clear();
             let h = inward_step(&body.model.coordinates[c], q[c]);
             qp[c] = q[c] + h;
             prepare_dynamics(body, scratch, &qp, qd, qdd, stance, planted);
@@ -802,6 +960,13 @@ impl FeasibilityProblem {
                 }
             }
             if crossed {
+                for &mu in crossing {
+                    fib.by_dof[d].push((
+                        mu,
+                        (scratch.limits.fiber_length_at_max[mu] - base.fiber_max[mu]) / h,
+                        (scratch.limits.fiber_length_at_min[mu] - base.fiber_min[mu]) / h,
+                    ));
+                }
                 for &mu in crossing {
                     scratch.limits.min[mu] = base.min[mu];
                     scratch.limits.max[mu] = base.max[mu];
@@ -832,6 +997,30 @@ impl FeasibilityProblem {
             for ((n, row), at_base) in cuts.normals.iter().zip(cuts.gradients.iter_mut()).zip(&c0) {
                 let dc = cut_value(pattern, n, &t.tau_rows, &t.arms, &limits.min, &limits.max, &mut a) - at_base;
                 row[nv - 1] += dc / (dt * STEP) * dt / t_f;
+            }
+            for (m, v) in fib.by_dt.iter_mut().enumerate() {
+                *v = [
+                    (limits.fiber_length_at_max[m] - base.fiber_max[m]) / (dt * STEP),
+                    (limits.fiber_length_at_min[m] - base.fiber_min[m]) / (dt * STEP),
+                ];
+            }
+            // The previous fibre lengths, all moved at once (each muscle's limits depend on its
+            // own only).
+            if base.has_previous {
+                for (p, b) in scratch.limits.previous_fiber_length.iter_mut().zip(&base.previous) {
+                    *p = b + FIBER_STEP;
+                }
+                prepare_muscles(body, scratch, q, Some(dt))?;
+                let l = &scratch.limits;
+                for (m, v) in fib.by_previous.iter_mut().enumerate() {
+                    *v = [
+                        (l.max[m] - base.max[m]) / FIBER_STEP,
+                        (l.min[m] - base.min[m]) / FIBER_STEP,
+                        (l.fiber_length_at_max[m] - base.fiber_max[m]) / FIBER_STEP,
+                        (l.fiber_length_at_min[m] - base.fiber_min[m]) / FIBER_STEP,
+                    ];
+                }
+                scratch.limits.previous_fiber_length.copy_from_slice(&base.previous);
             }
         }
         g[nv - 1] = dk_dt_f;

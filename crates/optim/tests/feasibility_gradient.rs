@@ -1,6 +1,6 @@
-//! ∇Kᵢ of the feasibility problem (envelope theorem on the QP, local support of the splines)
-//! against central finite differences of Kᵢ re-evaluated in full (QP included), holding the
-//! previous fibre lengths fixed as the gradient does.
+//! ∇Kᵢ of the feasibility problem (envelope theorem on the QP, local support of the splines,
+//! the history term that carries the fibre lengths from sample to sample) against finite
+//! differences of every Kᵢ, the whole sequential pass re-evaluated (QPs included).
 
 use sinew_core::default_model::default_model;
 use sinew_muscle::edits::MuscleEdits;
@@ -9,7 +9,7 @@ use sinew_optim::kick::{kick_dofs, kick_motion, kick_schedule};
 use sinew_optim::sample::{BodySetup, SampleWorkspace};
 
 #[test]
-fn sample_gradients_match_finite_differences() {
+fn sample_gradients_match_finite_differences_of_the_whole_pass() {
     let model = default_model();
     let motion = kick_motion(&model).unwrap();
     let body = BodySetup::new(model.clone(), MuscleEdits::for_model(&model)).unwrap();
@@ -23,50 +23,53 @@ fn sample_gradients_match_finite_differences() {
     assert!(eval.max_k() > 0.0, "the sketched kick is infeasible");
     let x0 = motion.to_vector();
     let n = x0.len();
-    let mut probe = SampleWorkspace::new(&problem.body);
-    let mut checked = 0;
+    let ns = problem.n_samples;
+    // Central differences of every Kᵢ, the whole sequential pass (fibre lengths carried from
+    // sample to sample, every QP solved) re-evaluated for each variable.
+    let h = 1e-6;
+    let k_at = |j: usize, delta: f64| {
+        let mut m = motion.clone();
+        let mut x = x0.clone();
+        x[j] += delta;
+        m.set_from_vector(&x);
+        let e = problem.evaluate_once(&m).unwrap();
+        e.samples.iter().map(|s| s.k).collect::<Vec<f64>>()
+    };
+    let fd: Vec<Vec<f64>> = (0..n)
+        .map(|j| {
+            let (plus, minus) = (k_at(j, h), k_at(j, -h));
+            plus.iter().zip(&minus).map(|(a, b)| (a - b) / (2.0 * h)).collect()
+        })
+        .collect();
+    let m = problem.control_points;
+    let first_sample_touched = |j: usize| {
+        // Control point c of a DOF touches u in [(c − 3)/(m − 3), (c + 1)/(m − 3)].
+        let cp = (j % m) as f64;
+        (0..ns)
+            .find(|&i| problem.sample_u(i) * (m - 3) as f64 > cp - 3.0)
+            .unwrap_or(ns)
+    };
     let mut worst: f64 = 0.0;
-    for i in [0usize, 3, 6, 8] {
-        // The probe holds the previous fibre lengths sample i sees.
-        problem.replay_samples_before(&motion, i, &mut probe).unwrap();
-        let previous = probe.limits.clone();
-        let g = &eval.gradients[i];
+    for (i, g) in eval.gradients.iter().enumerate() {
         let scale = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        assert!(scale > 0.0);
-        for j in (0..n).filter(|j| g[*j] != 0.0 || *j == n - 1).step_by(7) {
-            let h = 1e-6;
-            let mut k_at = |delta: f64| {
-                let mut m = motion.clone();
-                let mut x = x0.clone();
-                x[j] += delta;
-                m.set_from_vector(&x);
-                probe.limits = previous.clone();
-                problem.sample_k(&m, i, &mut probe).unwrap().k
-            };
-            let fd = (k_at(h) - k_at(-h)) / (2.0 * h);
-            assert!(
-                (g[j] - fd).abs() <= 1e-4 * scale + 1e-4 * fd.abs(),
-                "sample {i}, variable {j}: gradient {} vs central difference {fd} (largest entry {scale})",
-                g[j]
-            );
-            worst = worst.max((g[j] - fd).abs() / scale);
-            checked += 1;
+        assert!(scale > 0.0, "sample {i}");
+        for j in 0..n {
+            let f = fd[j][i];
+            let err = (g[j] - f).abs() / scale;
+            worst = worst.max(err);
+            // Causality: a control point that touches only later samples changes nothing here.
+            if j < n - 1 && first_sample_touched(j) > i {
+                assert_eq!(
+                    g[j], 0.0,
+                    "sample {i}, variable {j}: a later control point has a gradient"
+                );
+            }
         }
-        // Local support: control points that do not touch sample i have zero gradient.
-        let m = problem.control_points;
-        let u = problem.sample_u(i);
-        let touching = |j: usize| {
-            let cp = j % m;
-            let span_first = ((u * (m - 3) as f64).floor() as usize).min(m - 4);
-            j == n - 1 || (span_first..span_first + 4).contains(&cp)
-        };
-        assert!(
-            (0..n).all(|j| touching(j) || g[j] == 0.0),
-            "sample {i}: a far control point has a gradient"
-        );
     }
-    assert!(checked > 20, "{checked}");
-    eprintln!("{checked} gradient entries checked; worst error {worst:.2e} of the largest entry");
+    // 3.3e-4 measured; holding the previous fibre lengths fixed, as the gradients did before
+    // their history term, the worst was 7.3e-3 (sample 8, a control point of the sample before).
+    eprintln!("worst error {worst:.2e} of the largest entry");
+    assert!(worst < 1e-3, "worst error {worst:.2e} of the largest entry");
 }
 
 #[test]
@@ -113,7 +116,7 @@ fn gradients_at_a_coordinates_range_end_are_taken_from_inside_it() {
     // knee's extension limit (10°): past it their paths jump by ~3 mm, the semimembranosus'
     // passive force by ~200 N. With the right knee at that limit at every sample, a forward
     // difference in the knee sees the jump; ∇Kᵢ must be the derivative from inside the range,
-    // here against a second-order backward difference of Kᵢ (previous fibre lengths held).
+    // here against a second-order backward difference of Kᵢ (the whole pass re-evaluated).
     let model = default_model();
     let mut motion = kick_motion(&model).unwrap();
     let dofs = kick_dofs(&model);
@@ -132,28 +135,29 @@ fn gradients_at_a_coordinates_range_end_are_taken_from_inside_it() {
     problem
         .evaluate(&motion, &mut ws, &mut scratch, true, &mut eval)
         .unwrap();
-    let mut probe = SampleWorkspace::new(&problem.body);
+    let whole_pass = |j: usize, delta: f64| {
+        let mut mo = motion.clone();
+        let mut x = x0.clone();
+        x[j] += delta;
+        mo.set_from_vector(&x);
+        let e = problem.evaluate_once(&mo).unwrap();
+        e.samples.iter().map(|s| s.k).collect::<Vec<f64>>()
+    };
+    let h = 1e-5;
     let mut checked = 0;
-    for i in 0..problem.n_samples {
-        problem.replay_samples_before(&motion, i, &mut probe).unwrap();
-        let previous = probe.limits.clone();
-        let mut k_at = |j: usize, delta: f64| {
-            let mut mo = motion.clone();
-            let mut x = x0.clone();
-            x[j] += delta;
-            mo.set_from_vector(&x);
-            probe.limits = previous.clone();
-            problem.sample_k(&mo, i, &mut probe).unwrap().k
-        };
-        for j in d * m..(d + 1) * m {
+    for j in d * m..(d + 1) * m {
+        let (k0, k1, k2) = (whole_pass(j, 0.0), whole_pass(j, -h), whole_pass(j, -2.0 * h));
+        for i in 0..problem.n_samples {
             let g = eval.gradients[i][j];
-            if g == 0.0 {
+            let backward = (3.0 * k0[i] - 4.0 * k1[i] + k2[i]) / (2.0 * h);
+            if g == 0.0 && backward == 0.0 {
                 continue;
             }
-            let h = 1e-5;
-            let backward = (3.0 * k_at(j, 0.0) - 4.0 * k_at(j, -h) + k_at(j, -2.0 * h)) / (2.0 * h);
+            // Relative to the sample's largest entry for the parts only the history carries
+            // (the solved forces' own change, left out of it).
+            let scale = eval.gradients[i].iter().fold(0.0f64, |a, v| a.max(v.abs()));
             assert!(
-                (g - backward).abs() <= 0.02 * backward.abs() + 1e-3,
+                (g - backward).abs() <= 0.02 * backward.abs() + 1e-3 * scale,
                 "sample {i}, knee control point {}: gradient {g} vs backward difference {backward}",
                 j - d * m
             );
