@@ -6,7 +6,19 @@ use sinew_core::default_model::default_model;
 use sinew_muscle::edits::MuscleEdits;
 use sinew_optim::feasibility::{Evaluation, FeasibilityProblem};
 use sinew_optim::kick::{kick_dofs, kick_motion, kick_schedule};
+use sinew_optim::motion::SplineMotion;
 use sinew_optim::sample::{BodySetup, SampleWorkspace};
+
+/// Every Kᵢ of `motion` with variable j moved by `delta`, the whole sequential pass (fibre
+/// lengths carried from sample to sample, every QP solved) evaluated again.
+fn whole_pass_k(problem: &FeasibilityProblem, motion: &SplineMotion, j: usize, delta: f64) -> Vec<f64> {
+    let mut moved = motion.clone();
+    let mut x = motion.to_vector();
+    x[j] += delta;
+    moved.set_from_vector(&x);
+    let e = problem.evaluate_once(&moved).unwrap();
+    e.samples.iter().map(|s| s.k).collect()
+}
 
 #[test]
 fn sample_gradients_match_finite_differences_of_the_whole_pass() {
@@ -27,14 +39,7 @@ fn sample_gradients_match_finite_differences_of_the_whole_pass() {
     // Central differences of every Kᵢ, the whole sequential pass (fibre lengths carried from
     // sample to sample, every QP solved) re-evaluated for each variable.
     let h = 1e-6;
-    let k_at = |j: usize, delta: f64| {
-        let mut m = motion.clone();
-        let mut x = x0.clone();
-        x[j] += delta;
-        m.set_from_vector(&x);
-        let e = problem.evaluate_once(&m).unwrap();
-        e.samples.iter().map(|s| s.k).collect::<Vec<f64>>()
-    };
+    let k_at = |j: usize, delta: f64| whole_pass_k(&problem, &motion, j, delta);
     let fd: Vec<Vec<f64>> = (0..n)
         .map(|j| {
             let (plus, minus) = (k_at(j, h), k_at(j, -h));
@@ -135,14 +140,7 @@ fn gradients_at_a_coordinates_range_end_are_taken_from_inside_it() {
     problem
         .evaluate(&motion, &mut ws, &mut scratch, true, &mut eval)
         .unwrap();
-    let whole_pass = |j: usize, delta: f64| {
-        let mut mo = motion.clone();
-        let mut x = x0.clone();
-        x[j] += delta;
-        mo.set_from_vector(&x);
-        let e = problem.evaluate_once(&mo).unwrap();
-        e.samples.iter().map(|s| s.k).collect::<Vec<f64>>()
-    };
+    let whole_pass = |j: usize, delta: f64| whole_pass_k(&problem, &motion, j, delta);
     let h = 1e-5;
     let mut checked = 0;
     for j in d * m..(d + 1) * m {
