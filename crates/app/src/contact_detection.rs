@@ -19,9 +19,12 @@
 //! only about the vertical, as the foot is turned at the contact's first frame, its centre where
 //! the sole's centre is then; every phase of that contact plants the foot there. A foot that is
 //! up in a phase gets its flat footprint at the phase start (unused). On one stride of the CMU
-//! walk (`--from 0.95 --to 2.2`, 16 control points) the repair reaches max K 7.6 N²·m² from
-//! 31 000 with these footprints, 1 058 with the dropped ones and 2 746 with flat footprints at
-//! each contact's stillest frame (where the rolling foot has moved on from the contact's start).
+//! walk (`--from 0.95 --to 2.2`, 16 control points) the repair of its time reached max K
+//! 7.6 N²·m² from 31 000 with these footprints, 1 058 with the dropped ones and 2 746 with flat
+//! footprints at each contact's stillest frame (where the rolling foot has moved on from the
+//! contact's start). Today's repair stalls on that stride at 589 (from 37 155): the captured
+//! soles slide 3–5 cm in mid-stance and the rear heel is 7–10 cm up in double support, which a
+//! flat rigid foot planted at one footprint cannot follow.
 
 use glam::{DMat3, DVec3};
 use sinew_core::Model;
