@@ -1,6 +1,7 @@
 //! An SQP for `min J(x) s.t. Kᵢ(x) ≤ ε, x_min ≤ x ≤ x_max` (the paper's eq 38, spacetime
-//! optimization from a feasible motion), as an argmin `Solver`. Each iteration solves, with
-//! Clarabel, `min ½dᵀHd + ∇Jᵀd + ρσ  s.t.  Kᵢ + ∇Kᵢᵀd ≤ ε + σ, σ ≥ 0`, bounds and a box trust
+//! optimization from a feasible motion), as an argmin `Solver`. Each iteration solves (the step
+//! QP of [`crate::step_qp`], by a dual active-set method)
+//! `min ½dᵀHd + ∇Jᵀd + ρσ  s.t.  Kᵢ + ∇Kᵢᵀd ≤ ε + σ, σ ≥ 0`, bounds and a box trust
 //! region (the elastic σ keeps the QP solvable when the linearization is), line-searches on the
 //! ℓ∞ merit `J + ρ·max(0, maxᵢ Kᵢ − ε)`, and updates H by damped BFGS on the Lagrangian
 //! `J + Σ μᵢ Kᵢ`. The cost argmin tracks is the merit, so its best iterate is the best

@@ -5,6 +5,7 @@ pub mod at_rest;
 pub mod bspline;
 pub mod constrained_sqp;
 pub mod contact;
+pub mod dual_active_set;
 pub mod face_cuts;
 pub mod fatigue_retarget;
 pub mod feasibility;

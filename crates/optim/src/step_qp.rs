@@ -26,6 +26,14 @@
 //! the kick's height optimization (171 free variables, ~1280 rows of which ~650 within reach,
 //! most of them planted-foot rows) this took the step QP's KKT factorization from most of an
 //! iteration's time to a fraction: 200 iterations in 36 s instead of 88 s.
+//!
+//! The constrained SQP's QPs (t ≥ 0) are solved first by the dual active-set method of
+//! Goldfarb and Idnani ([`crate::dual_active_set`]), for which the identity P in e is the
+//! easiest case; Clarabel solves the minimax SQP's QPs (t free, no curvature) and any QP the
+//! active-set method fails on. On the kick's height optimization the interior-point method
+//! took ~150 ms a step QP (20 iterations, each factoring a KKT system of ~1300 rows) and the
+//! active-set method ~20 ms, to a lower QP cost (by ~10⁻⁹ relative: it solves to rounding,
+//! Clarabel to its tolerance).
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -33,6 +41,7 @@ use clarabel::solver::{
 };
 use nalgebra::{DMatrix, DVector};
 
+use crate::dual_active_set;
 use crate::quasi_newton::BlockBfgs;
 
 /// The data of one step QP (see the module documentation).
@@ -64,6 +73,10 @@ pub struct StepQp<'a> {
     /// of that space (see [`low_rank_group`]). Empty: none.
     pub row_groups: &'a [std::ops::Range<usize>],
 }
+
+/// The curvature μ/w given to t for the dual active-set method (see
+/// `StepQp::solve_by_active_set`).
+const ELASTIC_CURVATURE: f64 = 1e-9;
 
 /// The error of a step QP whose quasi-Newton matrix has lost positive definiteness to rounding
 /// (Powell's damping keeps it positive definite in exact arithmetic only).
@@ -204,9 +217,25 @@ fn low_rank_group(columns: &DMatrix<f64>) -> Option<(DMatrix<f64>, DMatrix<f64>)
     Some((basis, coefficients))
 }
 
+/// How a step QP is solved: by the dual active-set method where it applies (t ≥ 0), else by
+/// Clarabel's interior-point method; or by Clarabel alone.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StepQpMethod {
+    /// [`crate::dual_active_set`] for the constrained SQP's QPs, Clarabel for the others and
+    /// where the active-set method fails.
+    ActiveSet,
+    /// Clarabel only.
+    InteriorPoint,
+}
+
 impl StepQp<'_> {
-    /// Solves the QP.
+    /// Solves the QP (by [`StepQpMethod::ActiveSet`]).
     pub fn solve(&self) -> Result<StepSolution, String> {
+        self.solve_with(StepQpMethod::ActiveSet)
+    }
+
+    /// Solves the QP by `method`.
+    pub fn solve_with(&self, method: StepQpMethod) -> Result<StepSolution, String> {
         let n = self.x.len();
         let ns = self.rows.len();
         if self.rhs.len() != ns
@@ -247,7 +276,7 @@ impl StepQp<'_> {
             reduced.room_down[cj] = reduced.room_down[cj].min(down);
             reduced.room_up[cj] = reduced.room_up[cj].min(up);
         }
-        let (mut dz, t, multipliers) = self.solve_reduced(&reduced)?;
+        let (mut dz, t, multipliers) = self.solve_reduced(&reduced, method)?;
         // Within the bounds exactly (the QP's tolerance may leave a hair outside): each class
         // within its tightest member's room, so that d = Zz keeps tied pairs exactly equal.
         for (v, (down, up)) in dz.iter_mut().zip(reduced.room_down.iter().zip(&reduced.room_up)) {
@@ -260,7 +289,7 @@ impl StepQp<'_> {
     }
 
     /// The QP in e = L_zᵀz (H_z = L_zL_zᵀ): returns z, t and the sample rows' multipliers.
-    fn solve_reduced(&self, qp: &ReducedQp) -> Result<(Vec<f64>, f64, Vec<f64>), String> {
+    fn solve_reduced(&self, qp: &ReducedQp, method: StepQpMethod) -> Result<(Vec<f64>, f64, Vec<f64>), String> {
         let n = qp.linear.len();
         let ns = qp.rows.ncols();
         let chol = qp.hessian.clone().cholesky().ok_or(HESSIAN_NOT_POSITIVE_DEFINITE)?;
@@ -317,6 +346,12 @@ impl StepQp<'_> {
                 }
                 groups.push((members, basis, coefficients));
             }
+        }
+        if method == StepQpMethod::ActiveSet
+            && self.t_nonnegative
+            && let Some(solution) = self.solve_by_active_set(qp, &rows_e, &linear_e, &inv, &posed, &groups, &bound_rows)
+        {
+            return Ok(solution);
         }
         let n_eq: usize = groups.iter().map(|g| g.1.ncols()).sum();
         let nvar = n + 1 + n_eq;
@@ -425,6 +460,70 @@ impl StepQp<'_> {
             multipliers[i] = sol.z[posed_start + r];
         }
         Ok((z.iter().copied().collect(), sol.x[n], multipliers))
+    }
+
+    /// The QP by the dual active-set method ([`crate::dual_active_set`]), which needs a
+    /// Hessian positive definite in every variable: t gets the curvature ½μt² with
+    /// μ = [`ELASTIC_CURVATURE`]·w, posed as s = √μ·t. Where t > 0 that moves the optimum from
+    /// Σμᵢ = w to Σμᵢ = w + μt, a relative change of 10⁻⁹·t in the penalty; where t = 0 it
+    /// changes nothing. `None` where the method fails (then Clarabel solves it).
+    #[allow(clippy::too_many_arguments)]
+    fn solve_by_active_set(
+        &self,
+        qp: &ReducedQp,
+        rows_e: &DMatrix<f64>,
+        linear_e: &DVector<f64>,
+        inv: &DMatrix<f64>,
+        posed: &[usize],
+        groups: &[(Vec<usize>, DMatrix<f64>, DMatrix<f64>)],
+        bound_rows: &[(usize, f64, f64)],
+    ) -> Option<(Vec<f64>, f64, Vec<f64>)> {
+        let n = qp.linear.len();
+        let ns = qp.rows.ncols();
+        let nposed = posed.len();
+        let root_mu = (ELASTIC_CURVATURE * self.t_cost).sqrt();
+        if !(root_mu > 0.0 && root_mu.is_finite()) {
+            return None;
+        }
+        // Variables (e, s); rows: the posed rows gᵢᵀe − s/√μ ≤ bᵢ, the bound rows, −s ≤ 0.
+        let mut normals = DMatrix::zeros(n + 1, nposed + bound_rows.len() + 1);
+        for (r, &i) in posed.iter().enumerate() {
+            normals.view_mut((0, r), (n, 1)).copy_from(&rows_e.column(i));
+        }
+        // A grouped row as the QP poses it: its basis times its coefficients.
+        for (members, basis, coefficients) in groups {
+            let columns = basis * coefficients;
+            for (c, &r) in members.iter().enumerate() {
+                normals.view_mut((0, r), (n, 1)).copy_from(&columns.column(c));
+            }
+        }
+        for r in 0..nposed {
+            normals[(n, r)] = -1.0 / root_mu;
+        }
+        for (b, &(j, sign, _)) in bound_rows.iter().enumerate() {
+            normals
+                .view_mut((0, nposed + b), (n, 1))
+                .copy_from(&(inv.column(j) * sign));
+        }
+        normals[(n, nposed + bound_rows.len())] = -1.0;
+        let rhs: Vec<f64> = posed
+            .iter()
+            .map(|&i| self.rhs[i])
+            .chain(bound_rows.iter().map(|r| r.2))
+            .chain(std::iter::once(0.0))
+            .collect();
+        let linear: Vec<f64> = linear_e
+            .iter()
+            .copied()
+            .chain(std::iter::once(self.t_cost / root_mu))
+            .collect();
+        let sol = dual_active_set::solve(&normals, &rhs, &linear, self.trust, n).ok()?;
+        let mut multipliers = vec![0.0; ns];
+        for (r, &i) in posed.iter().enumerate() {
+            multipliers[i] = sol.multipliers[r];
+        }
+        let z = inv.transpose() * DVector::from_column_slice(&sol.e[..n]);
+        Some((z.iter().copied().collect(), sol.e[n] / root_mu, multipliers))
     }
 }
 
@@ -589,6 +688,94 @@ mod tests {
         assert_eq!(s.d[0], s.d[1]);
         assert_eq!(s.d[1], s.d[2]);
         assert!((s.d[0] - 0.5).abs() < 1e-7, "{:?}", s.d);
+    }
+
+    /// ½dᵀHd + cᵀd + w·t.
+    fn step_cost(h: &DMatrix<f64>, c: &[f64], w: f64, sol: &StepSolution) -> f64 {
+        let d = DVector::from_column_slice(&sol.d);
+        0.5 * d.dot(&(h * &d)) + c.iter().zip(&sol.d).map(|(a, b)| a * b).sum::<f64>() + w * sol.t
+    }
+
+    #[test]
+    fn the_active_set_method_and_clarabel_give_the_same_step() {
+        // Twelve variables with a dense H, a tie, bounds within reach, 30 rows of which ten
+        // are a rank-2 group; the rows met (t = 0) and, with tighter right-hand sides, not
+        // (t > 0).
+        let n = 12;
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut uniform = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut h = BlockBfgs::new(n, None);
+        for _ in 0..6 {
+            let s: Vec<f64> = (0..n).map(|_| uniform()).collect();
+            let y: Vec<f64> = s.iter().map(|v| 2.0 * v + 0.5 * uniform()).collect();
+            h.update(&s, &y);
+        }
+        let (a, b): (Vec<f64>, Vec<f64>) = (0..n).map(|_| (uniform(), uniform())).unzip();
+        let mut rows: Vec<Vec<f64>> = (0..20).map(|_| (0..n).map(|_| uniform()).collect()).collect();
+        for _ in 0..10 {
+            let (ca, cb) = (uniform(), uniform());
+            rows.push(a.iter().zip(&b).map(|(x, y)| ca * x + cb * y).collect());
+        }
+        let linear: Vec<f64> = (0..n).map(|_| 3.0 * uniform()).collect();
+        let x = vec![0.0; n];
+        let (mut lower, upper) = (vec![-5.0; n], vec![5.0; n]);
+        lower[3] = -0.05;
+        lower[7] = -0.1;
+        let group = 20..30;
+        let dense = h.dense();
+        for (offset, expect_elastic) in [(0.3, false), (-2.0, true)] {
+            let rhs: Vec<f64> = (0..30).map(|i| offset + 0.2 * (i % 3) as f64).collect();
+            let qp = StepQp {
+                hessian: &h,
+                linear: &linear,
+                t_cost: 10.0,
+                t_nonnegative: true,
+                rows: &rows,
+                rhs: &rhs,
+                x: &x,
+                lower: &lower,
+                upper: &upper,
+                trust: 0.8,
+                ties: &[(1, 5)],
+                row_groups: std::slice::from_ref(&group),
+            };
+            let active = qp.solve_with(StepQpMethod::ActiveSet).unwrap();
+            let interior = qp.solve_with(StepQpMethod::InteriorPoint).unwrap();
+            assert_eq!(active.t > 1e-6, expect_elastic, "t = {}", active.t);
+            assert_eq!(active.d[1], active.d[5], "the tie holds");
+            let diff = active
+                .d
+                .iter()
+                .zip(&interior.d)
+                .map(|(p, q)| (p - q).abs())
+                .fold(0.0, f64::max);
+            assert!(
+                diff < 1e-6,
+                "offset {offset}: |Δd|∞ = {diff:e}: {:?} vs {:?}",
+                active.d,
+                interior.d
+            );
+            assert!(
+                (active.t - interior.t).abs() < 1e-6 * (1.0 + interior.t),
+                "t {} vs {}",
+                active.t,
+                interior.t
+            );
+            let (ca, ci) = (
+                step_cost(&dense, &linear, 10.0, &active),
+                step_cost(&dense, &linear, 10.0, &interior),
+            );
+            assert!(ca <= ci + 1e-8 * (1.0 + ci.abs()), "cost {ca} vs {ci}");
+            assert!(
+                active.d[3] >= -0.05 - 1e-12 && active.d[7] >= -0.1 - 1e-12,
+                "within the bounds"
+            );
+        }
     }
 
     #[test]
