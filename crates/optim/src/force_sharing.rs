@@ -10,11 +10,18 @@
 //!
 //! A solver is set up once for a sparsity pattern (which muscle crosses which degree of
 //! freedom) and updated in place for each sample; nothing is allocated per solve.
+//!
+//! The feasibility QP's blocks are solved by the primal active-set method of
+//! [`crate::bounded_least_squares`] (a few tens of working-set changes on an nd × nd system), with
+//! Clarabel where that does not settle; on the kick's height optimization Clarabel's
+//! interior-point solves had taken ~40 % of the time. [`Feasibility::new_single_block`] keeps
+//! Clarabel alone, as the reference.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSettingsBuilder, DefaultSolver, SolverStatus, SupportedConeT};
 use rayon::prelude::*;
 
+use crate::bounded_least_squares::{self, BlockProblem, BlockSolution, BlockWorkspace};
 use crate::in_place_qp::solve_in_place;
 
 /// Which muscle crosses which degree of freedom: `pattern[d]` lists the muscles with a moment
@@ -350,12 +357,33 @@ struct FeasibilityBlock {
     p: CscMatrix<f64>,
     q: Vec<f64>,
     cones: Vec<SupportedConeT<f64>>,
+    /// Whether the QP is first solved by the active-set method of
+    /// [`crate::bounded_least_squares`] (else by Clarabel only).
+    use_active_set: bool,
+    /// Whether the last solution is the active-set method's (else Clarabel's).
+    solved_by_active_set: bool,
+    /// Per local DOF, the local index of each of its muscles (the pattern's order).
+    local_of_dof: Vec<Vec<usize>>,
+    /// A = R·F0, nd × n row-major, for the active-set method.
+    dense_a: Vec<f64>,
+    tau: Vec<f64>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    effort_weight: f64,
+    workspace: BlockWorkspace,
+    active_set_solution: BlockSolution,
 }
 
 impl FeasibilityBlock {
     /// The QP over `muscles` × `dofs` of `pattern`; every muscle of those DOFs must be in
     /// `muscles`.
-    fn new(pattern: &CrossingPattern, muscles: Vec<usize>, dofs: Vec<usize>, effort_weight: f64) -> Self {
+    fn new(
+        pattern: &CrossingPattern,
+        muscles: Vec<usize>,
+        dofs: Vec<usize>,
+        effort_weight: f64,
+        use_active_set: bool,
+    ) -> Self {
         let mut local = vec![usize::MAX; pattern.n_muscles];
         for (i, &m) in muscles.iter().enumerate() {
             local[m] = i;
@@ -382,6 +410,16 @@ impl FeasibilityBlock {
             p: diagonal(&diag),
             q: vec![0.0; n + nd],
             cones: vec![SupportedConeT::ZeroConeT(nd), SupportedConeT::NonnegativeConeT(2 * n)],
+            use_active_set,
+            solved_by_active_set: false,
+            local_of_dof: local_pattern.muscles_of_dof,
+            dense_a: vec![0.0; nd * n],
+            tau: vec![0.0; nd],
+            lower: vec![0.0; n],
+            upper: vec![0.0; n],
+            effort_weight,
+            workspace: BlockWorkspace::new(nd, n),
+            active_set_solution: BlockSolution::default(),
         }
     }
 
@@ -407,6 +445,32 @@ impl FeasibilityBlock {
             self.b[nd + i] = -f_min[m] / f0[m];
             self.b[nd + n + i] = f_max[m] / f0[m];
         }
+        if self.use_active_set {
+            for (k, &d) in self.dofs.iter().enumerate() {
+                for (j, &i) in self.local_of_dof[k].iter().enumerate() {
+                    self.dense_a[k * n + i] = self.a.matrix.nzval[self.a.slots[k][j]];
+                }
+                self.tau[k] = tau[d];
+            }
+            for i in 0..n {
+                self.lower[i] = -self.b[nd + i];
+                self.upper[i] = self.b[nd + n + i];
+            }
+            let problem = BlockProblem {
+                a: &self.dense_a,
+                tau: &self.tau,
+                lower: &self.lower,
+                upper: &self.upper,
+                weight: self.effort_weight,
+            };
+            let solved =
+                bounded_least_squares::solve(&problem, &mut self.workspace, &mut self.active_set_solution).is_some();
+            if solved {
+                self.solved_by_active_set = true;
+                return Ok(());
+            }
+        }
+        self.solved_by_active_set = false;
         let solver = solve_in_place(
             &mut self.solver,
             &self.p,
@@ -426,6 +490,20 @@ impl FeasibilityBlock {
     /// Writes the last solution's part into `out` (pattern order); returns its objective.
     fn scatter(&self, f0: &[f64], out: &mut FeasibilitySolution) -> f64 {
         let (n, nd) = (self.muscles.len(), self.dofs.len());
+        if self.solved_by_active_set {
+            let sol = &self.active_set_solution;
+            for (i, &m) in self.muscles.iter().enumerate() {
+                out.forces[m] = sol.x[i] * f0[m];
+                out.x[m] = sol.x[i];
+                out.dual_lower[m] = sol.dual_lower[i];
+                out.dual_upper[m] = sol.dual_upper[i];
+            }
+            for (k, &d) in self.dofs.iter().enumerate() {
+                out.dual_torque[d] = sol.dual_torque[k];
+                out.tau_ext[d] = sol.tau_ext[k];
+            }
+            return sol.objective;
+        }
         let solution = &self.solver.as_ref().expect("solved before scattering").solution;
         let (x, z) = (&solution.x, &solution.z);
         for (i, &m) in self.muscles.iter().enumerate() {
@@ -482,7 +560,7 @@ impl Feasibility {
         } = pattern.components();
         let blocks = parts
             .into_iter()
-            .map(|(ms, ds)| FeasibilityBlock::new(&pattern, ms, ds, effort_weight))
+            .map(|(ms, ds)| FeasibilityBlock::new(&pattern, ms, ds, effort_weight, true))
             .collect();
         Self::with_blocks(pattern, blocks, idle, uncrossed, effort_weight)
     }
@@ -495,6 +573,7 @@ impl Feasibility {
             (0..pattern.n_muscles).collect(),
             (0..pattern.muscles_of_dof.len()).collect(),
             effort_weight,
+            false,
         );
         Self::with_blocks(pattern, vec![all], Vec::new(), Vec::new(), effort_weight)
     }

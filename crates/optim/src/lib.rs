@@ -2,6 +2,7 @@
 //! infeasibility K, the SQP feasibility repair and spacetime optimization, fatigue retargetting.
 
 pub mod at_rest;
+pub mod bounded_least_squares;
 pub mod bspline;
 pub mod constrained_sqp;
 pub mod contact;

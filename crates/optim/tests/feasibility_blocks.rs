@@ -1,6 +1,7 @@
 //! The feasibility QP solved per connected component of the crossing graph (right leg, left
-//! leg) against the same QP solved as one Clarabel problem, on the default model's real pattern
-//! and the real torques, moment arms and force limits of the sketched kick's samples.
+//! leg), each by the active-set method of `sinew_optim::bounded_least_squares`, against the same
+//! QP solved as one Clarabel problem, on the default model's real pattern and the real torques,
+//! moment arms and force limits of the sketched kick's samples.
 
 use sinew_core::default_model::default_model;
 use sinew_muscle::GeometryPlan;
@@ -65,12 +66,15 @@ fn scaled_difference(u: &[f64], v: &[f64]) -> f64 {
     if diff == 0.0 { 0.0 } else { diff / scale }
 }
 
-/// KKT residuals of a solution in x units: (stationarity, torque balance in N·m, duality gap
-/// Σ z·slack, most negative multiplier).
+/// KKT residuals of a solution in x units: (stationarity relative to the size of its terms,
+/// torque balance in N·m, duality gap Σ z·slack, most negative multiplier).
 fn kkt_residuals(pattern: &CrossingPattern, (tau, arms, f0, lo, hi): &Inputs, s: &FeasibilitySolution) -> [f64; 4] {
     let n = pattern.n_muscles;
     let mut grad: Vec<f64> = (0..n)
         .map(|m| 2.0 * EFFORT_WEIGHT * s.x[m] - s.dual_lower[m] + s.dual_upper[m])
+        .collect();
+    let mut size: Vec<f64> = (0..n)
+        .map(|m| 1.0 + 2.0 * EFFORT_WEIGHT * s.x[m].abs() + s.dual_lower[m] + s.dual_upper[m])
         .collect();
     let mut stationarity: f64 = 0.0;
     let mut primal: f64 = 0.0;
@@ -79,10 +83,14 @@ fn kkt_residuals(pattern: &CrossingPattern, (tau, arms, f0, lo, hi): &Inputs, s:
         for (k, &m) in ms.iter().enumerate() {
             let b = arms[d][k] * f0[m];
             grad[m] += b * s.dual_torque[d];
+            size[m] += (b * s.dual_torque[d]).abs();
             t += b * s.x[m];
         }
         primal = primal.max(t.abs());
-        stationarity = stationarity.max((2.0 * s.tau_ext[d] + s.dual_torque[d]).abs());
+        stationarity = stationarity.max((2.0 * s.tau_ext[d] + s.dual_torque[d]).abs() / (1.0 + s.tau_ext[d].abs()));
+    }
+    for m in 0..n {
+        grad[m] /= size[m];
     }
     let gap: f64 = (0..n)
         .map(|m| s.dual_lower[m] * (s.x[m] - lo[m] / f0[m]) + s.dual_upper[m] * (hi[m] / f0[m] - s.x[m]))
@@ -113,8 +121,8 @@ fn the_real_pattern_splits_into_the_two_legs() {
     assert_eq!(blocks.iter().map(|(m, _)| m.len()).sum::<usize>(), pattern.n_muscles);
 }
 
-/// Both solvers stop at Clarabel's tolerances (absolute gap 1e-10, relative 1e-10), so they
-/// agree to those, not to round-off: the objective to 1e-9 relative plus the 1e-10 absolute gap;
+/// The reference stops at Clarabel's tolerances (absolute gap 1e-10, relative 1e-10), so the
+/// two agree to those, not to round-off: the objective to 1e-9 relative plus the 1e-10 absolute gap;
 /// τ_ext and the torque multipliers (−2 τ_ext where τ_ext ≠ 0) to 1e-6 of their scale. The
 /// forces are pinned only by the effort term w Σ x² (w = 1e-6): a duality gap g leaves them
 /// free by up to F0·√(g/w), i.e. tenths of a newton where the sample is feasible and tens of
@@ -167,10 +175,10 @@ fn blocks_match_the_single_qp_on_the_kick() {
             assert!(df <= 1.0, "sample {i}: forces differ by {df} N");
         }
         assert!(a.forces.iter().zip(&a.x).zip(&input.2).all(|((f, x), f0)| *f == x * f0));
-        // The blocked solution is an optimum in its own right: residuals at the interior point's
-        // tolerance (Clarabel's 1e-8, relative; the gradient's terms here are of order 1–100, so
-        // a wrong moment arm or sign leaves residuals of that order).
-        assert!(stat <= 1e-8 && primal <= 1e-9, "sample {i}: KKT {stat} {primal}");
+        // The blocked solution is an optimum in its own right: residuals at rounding's scale
+        // (the stationarity relative to 1 + the size of its terms, which reach 10⁴ where τ_ext is
+        // large; a wrong moment arm or sign leaves residuals of order 1).
+        assert!(stat <= 1e-9 && primal <= 1e-9, "sample {i}: KKT {stat} {primal}");
         assert!(negative >= -1e-12, "sample {i}: multiplier {negative}");
         assert!(gap <= 1e-9 * b.objective.abs() + 1e-9, "sample {i}: gap {gap}");
     }
