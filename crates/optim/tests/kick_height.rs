@@ -7,11 +7,12 @@
 //!
 //! Not asserted, so printed: the paper's posture at the highest point (less hip flexion and more
 //! knee flexion than the sketch's) and the ankle coming down before the end. The optimizer runs
-//! its 200 iterations, short of convergence, to a peak of 1.601 m, t_f 0.807 s, hip flexion
-//! 85.0° → 102.2° (more, not less as in the paper), knee 0.0° → +6.9° (straighter, not more
-//! flexed) and the peak at the last sample: not the paper's posture. (Before the gradients
-//! carried the fibre lengths from sample to sample: 1.580 m, t_f 0.964 s, hip 101.7°, knee
-//! +10.0°, the end of its range.)
+//! its 200 iterations, short of convergence, to a peak of 1.695 m, t_f 0.939 s, hip flexion
+//! 85.0° → 108.3° (more, not less as in the paper), knee 0.0° → −5.1° (more flexed, as in the
+//! paper) and the peak at the last sample: half the paper's posture. (With Clarabel solving the
+//! step QPs and the feasibility QPs to its tolerances: 1.601 m, t_f 0.807 s, hip 102.2°, knee
+//! +6.9°; before the gradients carried the fibre lengths from sample to sample: 1.580 m, t_f
+//! 0.964 s, hip 101.7°, knee +10.0°, the end of its range.)
 //! The model has the paper's reason for it (`kick_final_posture.rs`: at the sketch's end the
 //! stretched hamstrings leave the hip no flexion torque to hold the leg; a flexed knee restores
 //! it), but the leg here is still rising at t_f, braked by the hamstrings, and nothing after t_f

@@ -192,4 +192,6 @@ fn without_the_right_vasti_the_stand_up_leans_on_the_left_foot() {
     // answer) sets it. With the gradients' history term the intact repair's path changed and
     // its leftmost COM went from −8.5 to −15.7 mm, so the leftmost shift turned from −5.3 to
     // +5.0 mm while the weighted shifts above stayed (pelvis −2.5 → −2.1 mm, COM −5.1 → −7.2 mm).
+    // With the QPs solved by active-set methods (another path again): leftmost −12.2 → −16.1 mm
+    // (−3.9 mm), weighted pelvis −7.4 mm, COM −10.9 mm.
 }
