@@ -6,6 +6,7 @@ pub mod atomic_write;
 pub mod bvh;
 pub mod coordinate_table;
 pub mod default_model;
+pub mod dense_cholesky;
 pub mod error;
 pub mod external_loads;
 pub mod function;

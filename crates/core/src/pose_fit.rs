@@ -309,41 +309,13 @@ fn left_jacobian_inverse(phi: DVec3) -> DMat3 {
     DMat3::IDENTITY - 0.5 * k + c * (k * k)
 }
 
-/// Solves `a x = b` for a symmetric positive definite `a` (n × n, row-major) in place; false when
-/// `a` is not positive definite.
+/// Solves `a x = b` for a symmetric positive definite `a` (n × n, row-major) in place (`a`
+/// becomes its factor, `b` the solution); false when `a` is not positive definite.
 fn cholesky_solve(a: &mut [f64], b: &mut [f64], n: usize) -> bool {
-    for j in 0..n {
-        let mut d = a[j * n + j];
-        for k in 0..j {
-            d -= a[j * n + k] * a[j * n + k];
-        }
-        if !(d > 0.0 && d.is_finite()) {
-            return false;
-        }
-        let d = d.sqrt();
-        a[j * n + j] = d;
-        for i in j + 1..n {
-            let mut s = a[i * n + j];
-            for k in 0..j {
-                s -= a[i * n + k] * a[j * n + k];
-            }
-            a[i * n + j] = s / d;
-        }
+    if !crate::dense_cholesky::factor_in_place(a, n) {
+        return false;
     }
-    for i in 0..n {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= a[i * n + k] * b[k];
-        }
-        b[i] = s / a[i * n + i];
-    }
-    for i in (0..n).rev() {
-        let mut s = b[i];
-        for k in i + 1..n {
-            s -= a[k * n + i] * b[k];
-        }
-        b[i] = s / a[i * n + i];
-    }
+    crate::dense_cholesky::solve_in_place(a, b, n);
     true
 }
 

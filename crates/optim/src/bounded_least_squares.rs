@@ -19,6 +19,8 @@
 //! optimality condition. An interior-point solver takes ~15 iterations on the same QP, each
 //! factoring its whole KKT system (n + nd variables, 2n bounds).
 
+use sinew_core::dense_cholesky;
+
 /// The solution.
 #[derive(Clone, Debug, Default)]
 pub struct BlockSolution {
@@ -155,10 +157,11 @@ pub fn solve(problem: &BlockProblem, ws: &mut BlockWorkspace, out: &mut BlockSol
         for k in 0..nd {
             matrix[k * nd + k] += w;
         }
-        if !cholesky_factor(matrix, nd) {
+        if !dense_cholesky::factor_in_place(matrix, nd) {
             return None;
         }
-        cholesky_solve(matrix, nd, residual, y);
+        y.copy_from_slice(residual);
+        dense_cholesky::solve_in_place(matrix, y, nd);
         // Refined twice against M y = r formed without M (its condition reaches ~10⁹ where the
         // free muscles do not span the DOFs: one refinement gains ~7 digits there).
         for _ in 0..REFINEMENTS {
@@ -171,9 +174,10 @@ pub fn solve(problem: &BlockProblem, ws: &mut BlockWorkspace, out: &mut BlockSol
                     *c -= problem.a[k * n + i] * t;
                 }
             }
-            cholesky_solve(matrix, nd, correction_rhs, correction);
-            for k in 0..nd {
-                y[k] += correction[k];
+            correction.copy_from_slice(correction_rhs);
+            dense_cholesky::solve_in_place(matrix, correction, nd);
+            for (yk, ck) in y.iter_mut().zip(correction.iter()) {
+                *yk += ck;
             }
         }
         // Step from x towards the minimizer, stopping at the first bound met.
@@ -269,7 +273,8 @@ pub fn solve(problem: &BlockProblem, ws: &mut BlockWorkspace, out: &mut BlockSol
                 .map(|(a, t)| a * t)
                 .sum();
         }
-        cholesky_solve(matrix, nd, correction_rhs, correction);
+        correction.copy_from_slice(correction_rhs);
+        dense_cholesky::solve_in_place(matrix, correction, nd);
         for i in 0..n {
             if place[i] == Place::Free {
                 let back: f64 = (0..nd).map(|k| problem.a[k * n + i] * correction[k]).sum();
@@ -320,62 +325,10 @@ fn tau_ext_of(problem: &BlockProblem, x: &[f64], out: &mut [f64]) {
     }
 }
 
-/// Overwrites the symmetric positive definite M (nd × nd, lower triangle row-major) with its
-/// Cholesky factor L (M = LLᵀ). False if M is not numerically positive definite.
-fn cholesky_factor(m: &mut [f64], nd: usize) -> bool {
-    for j in 0..nd {
-        let mut d = m[j * nd + j];
-        for k in 0..j {
-            d -= m[j * nd + k] * m[j * nd + k];
-        }
-        if !(d > 0.0 && d.is_finite()) {
-            return false;
-        }
-        let d = d.sqrt();
-        m[j * nd + j] = d;
-        for i in j + 1..nd {
-            let mut s = m[i * nd + j];
-            for k in 0..j {
-                s -= m[i * nd + k] * m[j * nd + k];
-            }
-            m[i * nd + j] = s / d;
-        }
-    }
-    true
-}
-
-/// Solves LLᵀ y = b with L from [`cholesky_factor`].
-fn cholesky_solve(l: &[f64], nd: usize, b: &[f64], y: &mut [f64]) {
-    for i in 0..nd {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[i * nd + k] * y[k];
-        }
-        y[i] = s / l[i * nd + i];
-    }
-    for i in (0..nd).rev() {
-        let mut s = y[i];
-        for k in i + 1..nd {
-            s -= l[k * nd + i] * y[k];
-        }
-        y[i] = s / l[i * nd + i];
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// A small deterministic generator (xorshift), so that the tests need no crate for it.
-    struct Rng(u64);
-    impl Rng {
-        fn uniform(&mut self) -> f64 {
-            self.0 ^= self.0 << 13;
-            self.0 ^= self.0 >> 7;
-            self.0 ^= self.0 << 17;
-            (self.0 >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
+    use crate::test_rng::Rng;
 
     /// Checks every optimality condition of the QP at `sol`; returns how many muscles are free.
     fn assert_optimal(p: &BlockProblem, sol: &BlockSolution) -> usize {
@@ -421,20 +374,20 @@ mod tests {
             // Moment arm × F0 of either sign, about half of them zero (muscles cross few DOFs).
             let a: Vec<f64> = (0..nd * n)
                 .map(|_| {
-                    if rng.uniform() < 0.5 {
+                    if rng.unit() < 0.5 {
                         0.0
                     } else {
-                        200.0 * (rng.uniform() - 0.5)
+                        200.0 * (rng.unit() - 0.5)
                     }
                 })
                 .collect();
-            let lower: Vec<f64> = (0..n).map(|_| 0.05 * rng.uniform()).collect();
-            let mut upper: Vec<f64> = lower.iter().map(|lo| lo + rng.uniform()).collect();
+            let lower: Vec<f64> = (0..n).map(|_| 0.05 * rng.unit()).collect();
+            let mut upper: Vec<f64> = lower.iter().map(|lo| lo + rng.unit()).collect();
             // A removed muscle: f^min = f^max = 0.
             upper[0] = lower[0];
             // Torques within reach in some cases, far beyond it in others.
             let reach = if case % 3 == 0 { 300.0 } else { 20.0 };
-            let tau: Vec<f64> = (0..nd).map(|_| reach * (rng.uniform() - 0.5)).collect();
+            let tau: Vec<f64> = (0..nd).map(|_| reach * (rng.unit() - 0.5)).collect();
             let problem = BlockProblem {
                 a: &a,
                 tau: &tau,

@@ -350,19 +350,9 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_rng::Rng;
     use clarabel::algebra::CscMatrix;
     use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
-
-    /// A small deterministic generator (xorshift), so that the tests need no crate for it.
-    struct Rng(u64);
-    impl Rng {
-        fn uniform(&mut self) -> f64 {
-            self.0 ^= self.0 << 13;
-            self.0 ^= self.0 >> 7;
-            self.0 ^= self.0 << 17;
-            (self.0 >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        }
-    }
 
     /// The same QP in Clarabel: (e, status).
     fn clarabel(normals: &DMatrix<f64>, rhs: &[f64], linear: &[f64], trust: f64) -> (Vec<f64>, SolverStatus) {
@@ -397,10 +387,10 @@ mod tests {
     }
 
     fn random_qp(rng: &mut Rng, n: usize, m: usize) -> (DMatrix<f64>, Vec<f64>, Vec<f64>) {
-        let normals = DMatrix::from_fn(n, m, |_, _| rng.uniform());
+        let normals = DMatrix::from_fn(n, m, |_, _| rng.symmetric());
         // The rows are met at e = 0 with room, so the QP is feasible.
-        let rhs = (0..m).map(|_| 0.05 + 0.3 * rng.uniform().abs()).collect();
-        let linear = (0..n).map(|_| 2.0 * rng.uniform()).collect();
+        let rhs = (0..m).map(|_| 0.05 + 0.3 * rng.symmetric().abs()).collect();
+        let linear = (0..n).map(|_| 2.0 * rng.symmetric()).collect();
         (normals, rhs, linear)
     }
 

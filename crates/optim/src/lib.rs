@@ -29,3 +29,5 @@ pub mod sqp;
 pub mod standup;
 pub mod static_optimization;
 pub mod step_qp;
+#[cfg(test)]
+mod test_rng;

@@ -12,6 +12,7 @@
 use crate::at_rest::AtRest;
 use crate::bspline::CubicBasis;
 use crate::motion::SplineMotion;
+use sinew_core::dense_cholesky;
 
 /// The motion with `control_points` per DOF that best fits `values[d][i]` at normalized times
 /// `u[i]` (in [0, 1]) in least squares (see the module doc), ending at `t_f` seconds.
@@ -107,44 +108,13 @@ pub fn fit_samples_at_rest(
 
 /// The lower Cholesky factor of a symmetric positive definite `a` (n × n, row-major).
 fn cholesky(a: &[f64], n: usize) -> Option<Vec<f64>> {
-    let mut l = vec![0.0; n * n];
-    for j in 0..n {
-        let mut d = a[j * n + j];
-        for k in 0..j {
-            d -= l[j * n + k] * l[j * n + k];
-        }
-        if !(d > 0.0 && d.is_finite()) {
-            return None;
-        }
-        let d = d.sqrt();
-        l[j * n + j] = d;
-        for i in j + 1..n {
-            let mut s = a[i * n + j];
-            for k in 0..j {
-                s -= l[i * n + k] * l[j * n + k];
-            }
-            l[i * n + j] = s / d;
-        }
-    }
-    Some(l)
+    let mut l = a.to_vec();
+    dense_cholesky::factor_in_place(&mut l, n).then_some(l)
 }
 
 /// Solves `L Lᵀ x = b` in place.
 fn solve(l: &[f64], b: &mut [f64], n: usize) {
-    for i in 0..n {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[i * n + k] * b[k];
-        }
-        b[i] = s / l[i * n + i];
-    }
-    for i in (0..n).rev() {
-        let mut s = b[i];
-        for k in i + 1..n {
-            s -= l[k * n + i] * b[k];
-        }
-        b[i] = s / l[i * n + i];
-    }
+    dense_cholesky::solve_in_place(l, b, n);
 }
 
 #[cfg(test)]

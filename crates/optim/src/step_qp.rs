@@ -702,13 +702,8 @@ mod tests {
         // are a rank-2 group; the rows met (t = 0) and, with tighter right-hand sides, not
         // (t > 0).
         let n = 12;
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut uniform = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut rng = crate::test_rng::Rng(0x2545_f491_4f6c_dd1d);
+        let mut uniform = move || rng.symmetric();
         let mut h = BlockBfgs::new(n, None);
         for _ in 0..6 {
             let s: Vec<f64> = (0..n).map(|_| uniform()).collect();
