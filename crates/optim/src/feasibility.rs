@@ -439,6 +439,15 @@ impl FeasibilityProblem {
         Ok(eval)
     }
 
+    /// [`Self::evaluate_once`] with every ∇Kᵢ.
+    pub fn evaluate_once_with_gradients(&self, motion: &SplineMotion) -> Result<Evaluation, String> {
+        let mut ws = SampleWorkspace::new(&self.body);
+        let mut scratch = SampleWorkspace::new(&self.body);
+        let mut eval = Evaluation::default();
+        self.evaluate(motion, &mut ws, &mut scratch, true, &mut eval)?;
+        Ok(eval)
+    }
+
     /// Evaluates every sample of `motion` (and, with `gradients`, every ∇Kᵢ). `ws` and
     /// `scratch` are workspaces for this problem's body.
     pub fn evaluate(

@@ -33,12 +33,7 @@ fn unit(n: usize, seed: u64) -> Vec<f64> {
 #[test]
 fn a_cut_bounds_the_torque_excess_and_meets_it_along_its_direction() {
     let (problem, motion) = problem();
-    let mut ws = SampleWorkspace::new(&problem.body);
-    let mut scratch = SampleWorkspace::new(&problem.body);
-    let mut eval = Evaluation::default();
-    problem
-        .evaluate(&motion, &mut ws, &mut scratch, true, &mut eval)
-        .unwrap();
+    let eval = problem.evaluate_once_with_gradients(&motion).unwrap();
     let pattern = &problem.body.pattern.muscles_of_dof;
     let mut a = Vec::new();
     let mut met = 0;

@@ -26,12 +26,7 @@ fn sample_gradients_match_finite_differences_of_the_whole_pass() {
     let motion = kick_motion(&model).unwrap();
     let body = BodySetup::new(model.clone(), MuscleEdits::for_model(&model)).unwrap();
     let problem = FeasibilityProblem::new(body, kick_dofs(&model), &motion, kick_schedule(), 9, (0.3, 3.0)).unwrap();
-    let mut ws = SampleWorkspace::new(&problem.body);
-    let mut scratch = SampleWorkspace::new(&problem.body);
-    let mut eval = Evaluation::default();
-    problem
-        .evaluate(&motion, &mut ws, &mut scratch, true, &mut eval)
-        .unwrap();
+    let eval = problem.evaluate_once_with_gradients(&motion).unwrap();
     assert!(eval.max_k() > 0.0, "the sketched kick is infeasible");
     let x0 = motion.to_vector();
     let n = x0.len();
@@ -134,12 +129,7 @@ fn gradients_at_a_coordinates_range_end_are_taken_from_inside_it() {
     motion.set_from_vector(&x0);
     let body = BodySetup::new(model.clone(), MuscleEdits::for_model(&model)).unwrap();
     let problem = FeasibilityProblem::new(body, dofs, &motion, kick_schedule(), 9, (0.3, 3.0)).unwrap();
-    let mut ws = SampleWorkspace::new(&problem.body);
-    let mut scratch = SampleWorkspace::new(&problem.body);
-    let mut eval = Evaluation::default();
-    problem
-        .evaluate(&motion, &mut ws, &mut scratch, true, &mut eval)
-        .unwrap();
+    let eval = problem.evaluate_once_with_gradients(&motion).unwrap();
     let whole_pass = |j: usize, delta: f64| whole_pass_k(&problem, &motion, j, delta);
     let h = 1e-5;
     let mut checked = 0;

@@ -13,7 +13,7 @@ use sinew_optim::kick::{kick_dofs, kick_keyframes, kick_motion, kick_schedule};
 use sinew_optim::project::{
     GAIT_SAMPLES, KICK_SAMPLES, MuscleEditSpec, Project, ProjectError, RunReport, STANDUP_SAMPLES,
 };
-use sinew_optim::sample::{PLANTED_TOLERANCE, SampleWorkspace};
+use sinew_optim::sample::PLANTED_TOLERANCE;
 use sinew_optim::standup::{standup_dofs, standup_keyframes, standup_motion, standup_schedule};
 
 const KICK_ASSET: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/motions/kick.sinew.json");
@@ -50,13 +50,7 @@ impl Drop for TempDir {
 }
 
 fn evaluate(problem: &FeasibilityProblem, motion: &sinew_optim::motion::SplineMotion) -> Evaluation {
-    let mut ws = SampleWorkspace::new(&problem.body);
-    let mut scratch = SampleWorkspace::new(&problem.body);
-    let mut eval = Evaluation::default();
-    problem
-        .evaluate(motion, &mut ws, &mut scratch, false, &mut eval)
-        .unwrap();
-    eval
+    problem.evaluate_once(motion).unwrap()
 }
 
 /// Loads `text` as a project file named `name` in a fresh directory.
