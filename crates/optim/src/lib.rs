@@ -15,6 +15,7 @@ pub mod gait;
 pub mod in_place_qp;
 pub mod keyframe_fit;
 pub mod kick;
+pub mod lower_triangular;
 pub mod motion;
 pub mod motion_io;
 pub mod objective;

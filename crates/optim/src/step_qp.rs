@@ -42,6 +42,7 @@ use clarabel::solver::{
 use nalgebra::{DMatrix, DVector};
 
 use crate::dual_active_set;
+use crate::lower_triangular;
 use crate::quasi_newton::BlockBfgs;
 
 /// The data of one step QP (see the module documentation).
@@ -295,14 +296,17 @@ impl StepQp<'_> {
         let chol = qp.hessian.clone().cholesky().ok_or(HESSIAN_NOT_POSITIVE_DEFINITE)?;
         let l = chol.l();
         // L⁻¹; (L⁻ᵀ)_jk = (L⁻¹)_kj, so z_j = Σ_k (L⁻¹)_kj e_k and |z_j| ≤ Δ ‖column j of L⁻¹‖₁.
-        let mut inv = DMatrix::identity(n, n);
-        if !l.solve_lower_triangular_mut(&mut inv) {
-            return Err(HESSIAN_SINGULAR.into());
-        }
+        let inv = DMatrix::from_vec(
+            n,
+            n,
+            lower_triangular::lower_inverse(l.as_slice(), n).ok_or(HESSIAN_SINGULAR)?,
+        );
         // Sample rows in e: L⁻¹gᵢ; the linear term likewise.
         let mut rows_e = qp.rows.clone();
         let mut linear_e = qp.linear.clone();
-        if !l.solve_lower_triangular_mut(&mut rows_e) || !l.solve_lower_triangular_mut(&mut linear_e) {
+        if !lower_triangular::solve_lower_in_place(l.as_slice(), n, rows_e.as_mut_slice())
+            || !lower_triangular::solve_lower_in_place(l.as_slice(), n, linear_e.as_mut_slice())
+        {
             return Err(HESSIAN_SINGULAR.into());
         }
         // (j, sign, room): sign·z_j ≤ room.
