@@ -82,6 +82,11 @@ const ELASTIC_CURVATURE: f64 = 1e-9;
 /// The error of a step QP whose quasi-Newton matrix has lost positive definiteness to rounding
 /// (Powell's damping keeps it positive definite in exact arithmetic only).
 pub const HESSIAN_NOT_POSITIVE_DEFINITE: &str = "the quasi-Newton matrix is not positive definite";
+/// The relative margin by which the cheap bound on a row's reach must clear its right-hand
+/// side for the row to be left untransformed (rounding in L⁻¹'s column sums and in the
+/// substitution that would give the exact reach stays far below it).
+const REACH_MARGIN: f64 = 1e-6;
+
 /// The error of a step QP whose quasi-Newton matrix is numerically singular.
 pub const HESSIAN_SINGULAR: &str = "the quasi-Newton matrix is singular";
 
@@ -301,18 +306,44 @@ impl StepQp<'_> {
             n,
             lower_triangular::lower_inverse(l.as_slice(), n).ok_or(HESSIAN_SINGULAR)?,
         );
-        // Sample rows in e: L⁻¹gᵢ; the linear term likewise.
+        // ‖L⁻¹e_j‖₁ per column j of L⁻¹.
+        let inv_column_sums: Vec<f64> = (0..n).map(|j| inv.column(j).iter().map(|v| v.abs()).sum()).collect();
+        // With t ≥ 0, a sample row that no step inside the box can reach is left out below
+        // (bᵢ ≥ Δ‖L⁻¹gᵢ‖₁). Rows that the bound ‖L⁻¹gᵢ‖₁ ≤ Σ_j |g_ij|‖L⁻¹e_j‖₁ already shows
+        // out of reach (with a margin for rounding) are not transformed at all: O(n) each
+        // instead of a substitution's O(n²), for the ~half of the spacetime SQP's rows that
+        // are far from their bounds.
+        let reachable = |i: usize| {
+            if !self.t_nonnegative {
+                return true;
+            }
+            let bound: f64 = qp
+                .rows
+                .column(i)
+                .iter()
+                .zip(&inv_column_sums)
+                .map(|(g, c)| g.abs() * c)
+                .sum();
+            self.rhs[i] < self.trust * bound * (1.0 + REACH_MARGIN)
+        };
+        let candidates: Vec<usize> = (0..ns).filter(|&i| reachable(i)).collect();
+        // Sample rows in e: L⁻¹gᵢ (for the candidates; the other columns are never read); the
+        // linear term likewise.
         let mut rows_e = qp.rows.clone();
+        let mut gathered = DMatrix::from_fn(n, candidates.len(), |k, c| qp.rows[(k, candidates[c])]);
         let mut linear_e = qp.linear.clone();
-        if !lower_triangular::solve_lower_in_place(l.as_slice(), n, rows_e.as_mut_slice())
+        if !lower_triangular::solve_lower_in_place(l.as_slice(), n, gathered.as_mut_slice())
             || !lower_triangular::solve_lower_in_place(l.as_slice(), n, linear_e.as_mut_slice())
         {
             return Err(HESSIAN_SINGULAR.into());
         }
+        for (c, &i) in candidates.iter().enumerate() {
+            rows_e.column_mut(i).copy_from(&gathered.column(c));
+        }
         // (j, sign, room): sign·z_j ≤ room.
         let mut bound_rows: Vec<(usize, f64, f64)> = Vec::new();
-        for j in 0..n {
-            let reach = self.trust * inv.column(j).iter().map(|v| v.abs()).sum::<f64>();
+        for (j, column_sum) in inv_column_sums.iter().enumerate() {
+            let reach = self.trust * column_sum;
             if qp.room_up[j] < reach {
                 bound_rows.push((j, 1.0, qp.room_up[j]));
             }
@@ -323,7 +354,9 @@ impl StepQp<'_> {
         // With t ≥ 0, a sample row that no step inside the box can reach (bᵢ ≥ Δ‖L⁻¹gᵢ‖₁ ≥
         // gᵢᵀd − t) is implied by the box and left out: the same QP, a smaller KKT system (most
         // of the spacetime SQP's ZMP and planted-foot rows are far from their bounds).
-        let posed: Vec<usize> = (0..ns)
+        let posed: Vec<usize> = candidates
+            .iter()
+            .copied()
             .filter(|&i| {
                 !self.t_nonnegative || self.rhs[i] < self.trust * rows_e.column(i).iter().map(|v| v.abs()).sum::<f64>()
             })
