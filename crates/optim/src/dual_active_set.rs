@@ -67,7 +67,53 @@ const FEASIBILITY_TOLERANCE: f64 = 1e-11;
 /// a scan of all of them costs as much as a dozen additions, so one scan's violated
 /// constraints are taken in order of their violation then, each re-checked before it is added,
 /// and the next scan waits until they are all met or added.
+///
+/// On x86-64 CPUs with AVX2 the same code runs compiled for AVX2 (twice the vector width in the
+/// Givens rotations and the dot products that take most of its time); it does the same
+/// operations in the same order, so the results are bitwise those of the portable build
+/// (tested).
 pub fn solve(
+    normals: &DMatrix<f64>,
+    rhs: &[f64],
+    linear: &[f64],
+    trust: f64,
+    boxed: usize,
+) -> Result<DualActiveSetSolution, DualActiveSetFailure> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        return unsafe { solve_avx2(normals, rhs, linear, trust, boxed) };
+    }
+    solve_portable(normals, rhs, linear, trust, boxed)
+}
+
+/// [`solve`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn solve_avx2(
+    normals: &DMatrix<f64>,
+    rhs: &[f64],
+    linear: &[f64],
+    trust: f64,
+    boxed: usize,
+) -> Result<DualActiveSetSolution, DualActiveSetFailure> {
+    solve_inline(normals, rhs, linear, trust, boxed)
+}
+
+/// [`solve`] compiled for the baseline target.
+fn solve_portable(
+    normals: &DMatrix<f64>,
+    rhs: &[f64],
+    linear: &[f64],
+    trust: f64,
+    boxed: usize,
+) -> Result<DualActiveSetSolution, DualActiveSetFailure> {
+    solve_inline(normals, rhs, linear, trust, boxed)
+}
+
+/// The method, inlined into each of the builds above (with its helpers).
+#[inline(always)]
+fn solve_inline(
     normals: &DMatrix<f64>,
     rhs: &[f64],
     linear: &[f64],
@@ -295,6 +341,7 @@ pub fn solve(
     })
 }
 
+#[inline(always)]
 fn constraint_value(c: Constraint, normals: &DMatrix<f64>, e: &DVector<f64>) -> f64 {
     match c {
         Constraint::Row(i) => normals.column(i).dot(e),
@@ -302,6 +349,7 @@ fn constraint_value(c: Constraint, normals: &DMatrix<f64>, e: &DVector<f64>) -> 
     }
 }
 
+#[inline(always)]
 fn rhs_of(c: Constraint, rhs: &[f64], trust: f64) -> f64 {
     match c {
         Constraint::Row(i) => rhs[i],
@@ -309,6 +357,7 @@ fn rhs_of(c: Constraint, rhs: &[f64], trust: f64) -> f64 {
     }
 }
 
+#[inline(always)]
 fn is_active(c: Constraint, rows: &[bool], boxes: &[[bool; 2]]) -> bool {
     match c {
         Constraint::Row(i) => rows[i],
@@ -316,6 +365,7 @@ fn is_active(c: Constraint, rows: &[bool], boxes: &[[bool; 2]]) -> bool {
     }
 }
 
+#[inline(always)]
 fn mark(c: Constraint, value: bool, rows: &mut [bool], boxes: &mut [[bool; 2]]) {
     match c {
         Constraint::Row(i) => rows[i] = value,
@@ -325,6 +375,7 @@ fn mark(c: Constraint, value: bool, rows: &mut [bool], boxes: &mut [[bool; 2]]) 
 
 /// Rotates the columns a and a + 1 of the column-major n × n matrix `j`:
 /// (J_a, J_{a+1}) ← (c·J_a + s·J_{a+1}, −s·J_a + c·J_{a+1}).
+#[inline(always)]
 fn rotate_columns(j: &mut [f64], n: usize, a: usize, c: f64, s: f64) {
     let (left, right) = j[a * n..(a + 2) * n].split_at_mut(n);
     for (v1, v2) in left.iter_mut().zip(right.iter_mut()) {
@@ -335,6 +386,7 @@ fn rotate_columns(j: &mut [f64], n: usize, a: usize, c: f64, s: f64) {
 }
 
 /// aᵀb with four partial sums (which the compiler can keep in vector registers).
+#[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     let mut acc = [0.0; 4];
     let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
@@ -392,6 +444,37 @@ mod tests {
         let rhs = (0..m).map(|_| 0.05 + 0.3 * rng.symmetric().abs()).collect();
         let linear = (0..n).map(|_| 2.0 * rng.symmetric()).collect();
         (normals, rhs, linear)
+    }
+
+    #[test]
+    fn the_avx2_build_gives_bitwise_the_portable_builds_solution() {
+        // On a CPU without AVX2 both calls run the portable build (and the test shows nothing).
+        let mut rng = Rng(0x0123_4567_89ab_cdef);
+        for (n, m, trust) in [(7, 12, 0.3), (33, 80, 0.1), (64, 40, 0.02)] {
+            for _ in 0..4 {
+                let (normals, rhs, linear) = random_qp(&mut rng, n, m);
+                let fast = solve(&normals, &rhs, &linear, trust, n).unwrap();
+                let portable = solve_portable(&normals, &rhs, &linear, trust, n).unwrap();
+                assert_eq!(fast.iterations, portable.iterations);
+                for (a, b) in fast
+                    .e
+                    .iter()
+                    .chain(&fast.multipliers)
+                    .chain(&fast.box_upper)
+                    .chain(&fast.box_lower)
+                    .zip(
+                        portable
+                            .e
+                            .iter()
+                            .chain(&portable.multipliers)
+                            .chain(&portable.box_upper)
+                            .chain(&portable.box_lower),
+                    )
+                {
+                    assert_eq!(a.to_bits(), b.to_bits(), "n {n}, m {m}");
+                }
+            }
+        }
     }
 
     #[test]

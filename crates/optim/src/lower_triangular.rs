@@ -22,9 +22,7 @@ pub fn solve_lower_in_place(l: &[f64], n: usize, b: &mut [f64]) -> bool {
     if (0..n).any(|i| l[i * n + i] == 0.0) {
         return false;
     }
-    for group in b.chunks_mut(4 * n) {
-        substitute_group(l, n, group, 0);
-    }
+    substitute_all(l, n, b, false);
     true
 }
 
@@ -39,19 +37,55 @@ pub fn lower_inverse(l: &[f64], n: usize) -> Option<Vec<f64>> {
         return None;
     }
     let mut inv = vec![0.0; n * n];
-    for (g, group) in inv.chunks_mut(4 * n.max(1)).enumerate() {
-        let first = 4 * g;
-        for (k, column) in group.chunks_exact_mut(n).enumerate() {
-            column[first + k] = 1.0;
+    if n > 0 {
+        substitute_all(l, n, &mut inv, true);
+    }
+    Some(inv)
+}
+
+/// Every group of four columns of `b` (n > 0); with `identity`, `b` is zero and becomes L⁻¹:
+/// each column gets its 1 and starts at its group's first row. On x86-64 CPUs with AVX2 the
+/// same code runs compiled for AVX2, with the same operations in the same order (bitwise the
+/// same results, tested).
+fn substitute_all(l: &[f64], n: usize, b: &mut [f64], identity: bool) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        unsafe { substitute_all_avx2(l, n, b, identity) };
+        return;
+    }
+    substitute_all_portable(l, n, b, identity);
+}
+
+/// [`substitute_all`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn substitute_all_avx2(l: &[f64], n: usize, b: &mut [f64], identity: bool) {
+    substitute_all_inline(l, n, b, identity);
+}
+
+/// [`substitute_all`] compiled for the baseline target.
+fn substitute_all_portable(l: &[f64], n: usize, b: &mut [f64], identity: bool) {
+    substitute_all_inline(l, n, b, identity);
+}
+
+#[inline(always)]
+fn substitute_all_inline(l: &[f64], n: usize, b: &mut [f64], identity: bool) {
+    for (g, group) in b.chunks_mut(4 * n).enumerate() {
+        let first = if identity { 4 * g } else { 0 };
+        if identity {
+            for (k, column) in group.chunks_exact_mut(n).enumerate() {
+                column[first + k] = 1.0;
+            }
         }
         substitute_group(l, n, group, first);
     }
-    Some(inv)
 }
 
 /// Up to four right-hand sides (`group`: their columns, n each), from row `first` (the rows
 /// above it are zero and stay so): L's columns four at a time, each block's own triangle column
 /// by column, then each bⱼ below it takes the block's four updates in order in a register.
+#[inline(always)]
 fn substitute_group(l: &[f64], n: usize, group: &mut [f64], first: usize) {
     let mut rhs: [&mut [f64]; 4] = Default::default();
     let mut m = 0;
@@ -137,6 +171,28 @@ mod tests {
             }
             let product = &l * DMatrix::from_column_slice(n, n, &got);
             assert!((product - DMatrix::identity(n, n)).amax() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn the_avx2_build_gives_bitwise_the_portable_builds_results() {
+        // On a CPU without AVX2 both calls run the portable build (and the test shows nothing).
+        let mut rng = Rng(0x7777_1234_abcd);
+        for (n, columns) in [(5, 3), (29, 11), (50, 8)] {
+            let l = random_factor(&mut rng, n);
+            let b = DMatrix::from_fn(n, columns, |_, _| rng.symmetric());
+            let (mut fast, mut portable) = (b.clone(), b.clone());
+            substitute_all(l.as_slice(), n, fast.as_mut_slice(), false);
+            substitute_all_portable(l.as_slice(), n, portable.as_mut_slice(), false);
+            assert!(
+                fast.iter()
+                    .zip(portable.iter())
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+            );
+            let (mut fast, mut portable) = (vec![0.0; n * n], vec![0.0; n * n]);
+            substitute_all(l.as_slice(), n, &mut fast, true);
+            substitute_all_portable(l.as_slice(), n, &mut portable, true);
+            assert!(fast.iter().zip(&portable).all(|(a, b)| a.to_bits() == b.to_bits()));
         }
     }
 
