@@ -47,6 +47,46 @@ pub fn cut_value(
     c
 }
 
+/// The terms of the support function h_C(n) = Σ_m t_m of [`cut_value`] for the moment arms
+/// `arms` and force limits `min`, `max`, into `terms` (one per muscle, in muscle order): with
+/// them, [`cut_value_from_terms`] gives the cut for any torques at those arms and limits
+/// without forming Rᵀn again. `a` is scratch for Rᵀn.
+pub fn support_terms(
+    muscles_of_dof: &[Vec<usize>],
+    normal: &[f64],
+    arms: &[Vec<f64>],
+    min: &[f64],
+    max: &[f64],
+    a: &mut Vec<f64>,
+    terms: &mut [f64],
+) {
+    a.clear();
+    a.resize(min.len(), 0.0);
+    for (row, muscles) in muscles_of_dof.iter().enumerate() {
+        let n = normal[row];
+        for (k, &m) in muscles.iter().enumerate() {
+            a[m] += n * arms[row][k];
+        }
+    }
+    for (m, (t, &am)) in terms.iter_mut().zip(a.iter()).enumerate() {
+        *t = if am > 0.0 { am * max[m] } else { am * min[m] };
+    }
+}
+
+/// [`cut_value`] from the support terms of [`support_terms`]: the same operations in the same
+/// order, so the same value to the last bit (tested).
+pub fn cut_value_from_terms(normal: &[f64], tau_rows: &[f64], terms: &[f64]) -> f64 {
+    debug_assert_eq!(normal.len(), tau_rows.len(), "one normal entry per torque row");
+    let mut c = 0.0;
+    for (n, t) in normal.iter().zip(tau_rows) {
+        c += n * t;
+    }
+    for t in terms {
+        c -= t;
+    }
+    c
+}
+
 /// The faces kept per sample, in the order they were added (rows stay where they are, so a
 /// solver's multipliers keep their meaning from one iteration to the next).
 #[derive(Clone, Debug, Default)]
@@ -119,5 +159,38 @@ impl FaceCuts {
     /// Whether none is.
     pub fn is_empty(&self) -> bool {
         self.order.is_empty()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_rng::Rng;
+
+    #[test]
+    fn the_cut_from_support_terms_is_bitwise_the_cut() {
+        let mut rng = Rng(0x00c0_ffee_1234);
+        let (rows, muscles) = (7, 12);
+        // Each row crossed by a random subset of the muscles.
+        let pattern: Vec<Vec<usize>> = (0..rows)
+            .map(|_| (0..muscles).filter(|_| rng.unit() < 0.5).collect())
+            .collect();
+        let arms: Vec<Vec<f64>> = pattern
+            .iter()
+            .map(|ms| ms.iter().map(|_| 0.05 * rng.symmetric()).collect())
+            .collect();
+        let min: Vec<f64> = (0..muscles).map(|_| 30.0 * rng.unit()).collect();
+        let max: Vec<f64> = min.iter().map(|lo| lo + 1500.0 * rng.unit()).collect();
+        let (mut a, mut terms) = (Vec::new(), vec![0.0; muscles]);
+        for _ in 0..20 {
+            let normal: Vec<f64> = (0..rows).map(|_| rng.symmetric()).collect();
+            support_terms(&pattern, &normal, &arms, &min, &max, &mut a, &mut terms);
+            for _ in 0..5 {
+                let tau: Vec<f64> = (0..rows).map(|_| 100.0 * rng.symmetric()).collect();
+                let want = cut_value(&pattern, &normal, &tau, &arms, &min, &max, &mut a);
+                let got = cut_value_from_terms(&normal, &tau, &terms);
+                assert_eq!(got.to_bits(), want.to_bits(), "{got} vs {want}");
+            }
+        }
     }
 }

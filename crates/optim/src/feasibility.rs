@@ -19,7 +19,7 @@ use crate::bspline::CubicBasis;
 use rayon::prelude::*;
 
 use crate::contact::{ContactSchedule, Stance};
-use crate::face_cuts::cut_value;
+use crate::face_cuts::{cut_value, cut_value_from_terms, support_terms};
 use crate::force_sharing::FeasibilitySolution;
 use crate::motion::SplineMotion;
 use crate::sample::{
@@ -866,11 +866,20 @@ impl FeasibilityProblem {
         let nv = self.n_variables();
         // Rᵀn scratch, the cuts at the base sample and their q̇ derivatives (taken from the
         // workspace, put back at the end). The cut gradient rows come zeroed.
-        let [mut a, mut c0, mut cqd] = std::mem::take(&mut scratch.cut_buffers);
+        let [mut a, mut c0, mut cqd, mut terms] = std::mem::take(&mut scratch.cut_buffers);
         c0.clear();
         for n in cuts.normals {
             c0.push(base.cut(pattern, n, &mut a));
         }
+        // Each cut's support terms at the base sample's arms and limits, for the directions
+        // that keep them (q̇, q̈, and q where no muscle crosses the coordinate): there only τ moves.
+        let n_muscles = base.min.len();
+        terms.clear();
+        terms.resize(cuts.normals.len() * n_muscles, 0.0);
+        for (n, t) in cuts.normals.iter().zip(terms.chunks_exact_mut(n_muscles.max(1))) {
+            support_terms(pattern, n, &base.terms.arms, &base.min, &base.max, &mut a, t);
+        }
+        let base_terms = |i: usize| &terms[i * n_muscles..(i + 1) * n_muscles];
         let (q, qd, qdd) = (&base.q[..], &base.qd[..], &base.qdd[..]);
         let (u, stance, dt) = (base.u, base.stance, base.dt);
         let planted = &self.planted[base.phase];
@@ -902,23 +911,24 @@ impl FeasibilityProblem {
             // The cuts in the q̇ direction (kept for the q̈ one below): only τ moves, the arms
             // and limits stay the base sample's.
             cqd.clear();
-            for (n, at_base) in cuts.normals.iter().zip(&c0) {
+            for (i, (n, at_base)) in cuts.normals.iter().zip(&c0).enumerate() {
                 let t = &scratch.terms.tau_rows;
-                cqd.push((cut_value(pattern, n, t, &base.terms.arms, &base.min, &base.max, &mut a) - at_base) / STEP);
+                cqd.push((cut_value_from_terms(n, t, base_terms(i)) - at_base) / STEP);
             }
             qdp[c] = qd[c];
             qddp[c] = qdd[c] + STEP;
             prepare_dynamics_rates(body, scratch, q, qd, &qddp, stance);
             let gqdd = self.delta_k(base, scratch, false) / STEP;
             let zqdd = (scratch.terms.zmp_distance - z0) / STEP;
-            for ((n, row), (at_base, cqd)) in cuts
+            for (i, ((n, row), (at_base, cqd))) in cuts
                 .normals
                 .iter()
                 .zip(cuts.gradients.iter_mut())
                 .zip(c0.iter().zip(&cqd))
+                .enumerate()
             {
                 let t = &scratch.terms.tau_rows;
-                let cqdd = (cut_value(pattern, n, t, &base.terms.arms, &base.min, &base.max, &mut a) - at_base) / STEP;
+                let cqdd = (cut_value_from_terms(n, t, base_terms(i)) - at_base) / STEP;
                 for k in 0..4 {
                     row[d * m + at.first + k] = cqd * at.d1[k] / t_f + cqdd * at.d2[k] / (t_f * t_f);
                 }
@@ -938,7 +948,6 @@ impl FeasibilityProblem {
         // base sample's and each direction puts back what it changed.
         scratch.limits.min.copy_from_slice(&base.min);
         scratch.limits.max.copy_from_slice(&base.max);
-        let n_muscles = base.min.len();
         fib.by_dof.resize(self.dofs.len(), Vec::new());
         fib.by_dt.clear();
         fib.by_dt.resize(n_muscles, [0.0; 2]);
@@ -962,8 +971,13 @@ impl FeasibilityProblem {
             } else {
                 (&base.terms.arms, &base.min, &base.max)
             };
-            for ((n, row), at_base) in cuts.normals.iter().zip(cuts.gradients.iter_mut()).zip(&c0) {
-                let dc = (cut_value(pattern, n, &scratch.terms.tau_rows, arms, min, max, &mut a) - at_base) / h;
+            for (i, ((n, row), at_base)) in cuts.normals.iter().zip(cuts.gradients.iter_mut()).zip(&c0).enumerate() {
+                let value = if crossed {
+                    cut_value(pattern, n, &scratch.terms.tau_rows, arms, min, max, &mut a)
+                } else {
+                    cut_value_from_terms(n, &scratch.terms.tau_rows, base_terms(i))
+                };
+                let dc = (value - at_base) / h;
                 for (k, v) in at.value.iter().enumerate() {
                     row[d * m + at.first + k] += dc * v;
                 }
@@ -1035,7 +1049,7 @@ impl FeasibilityProblem {
         g[nv - 1] = dk_dt_f;
         gz[nv - 1] = dz_dt_f;
         scratch.perturbed = [qp, qdp, qddp];
-        scratch.cut_buffers = [a, c0, cqd];
+        scratch.cut_buffers = [a, c0, cqd, terms];
         Ok(())
     }
 }

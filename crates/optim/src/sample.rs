@@ -232,7 +232,7 @@ pub struct SampleWorkspace {
     pub(crate) perturbed: [Vec<f64>; 3],
     /// The face-cut gradients' scratch (reused): Rᵀn per muscle; per cut, its value at the base
     /// sample and its q̇ derivative.
-    pub(crate) cut_buffers: [Vec<f64>; 3],
+    pub(crate) cut_buffers: [Vec<f64>; 4],
 }
 
 impl SampleWorkspace {
@@ -264,7 +264,7 @@ impl SampleWorkspace {
             pose: PoseParts::default(),
             helpers: Vec::new(),
             perturbed: std::array::from_fn(|_| vec![0.0; setup.model.coordinates.len()]),
-            cut_buffers: [vec![0.0; setup.model.muscles.len()], Vec::new(), Vec::new()],
+            cut_buffers: [vec![0.0; setup.model.muscles.len()], Vec::new(), Vec::new(), Vec::new()],
         }
     }
 }

@@ -271,9 +271,6 @@ impl StepQp<'_> {
             for i in 0..n {
                 reduced.hessian[(class[i], cj)] += h[(i, j)];
             }
-            for (r, gi) in self.rows.iter().enumerate() {
-                reduced.rows[(cj, r)] += gi[j];
-            }
             if let Some(c) = self.linear.get(j) {
                 reduced.linear[cj] += c;
             }
@@ -281,6 +278,13 @@ impl StepQp<'_> {
             let up = (self.upper[j] - self.x[j]).max(0.0);
             reduced.room_down[cj] = reduced.room_down[cj].min(down);
             reduced.room_up[cj] = reduced.room_up[cj].min(up);
+        }
+        // Zᵀgᵢ row by row (each entry takes its class's members in increasing j, as before).
+        for (r, gi) in self.rows.iter().enumerate() {
+            let column = &mut reduced.rows.column_mut(r);
+            for (j, g) in gi.iter().enumerate() {
+                column[class[j]] += g;
+            }
         }
         let (mut dz, t, multipliers) = self.solve_reduced(&reduced, method)?;
         // Within the bounds exactly (the QP's tolerance may leave a hair outside): each class
