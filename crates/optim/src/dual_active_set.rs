@@ -29,6 +29,9 @@ pub enum DualActiveSetFailure {
     IterationLimit,
 }
 
+/// What [`solve`] returns.
+pub type Solved = Result<DualActiveSetSolution, DualActiveSetFailure>;
+
 /// The solution.
 #[derive(Clone, Debug)]
 pub struct DualActiveSetSolution {
@@ -72,54 +75,25 @@ const FEASIBILITY_TOLERANCE: f64 = 1e-11;
 /// Givens rotations and the dot products that take most of its time); it does the same
 /// operations in the same order, so the results are bitwise those of the portable build
 /// (tested).
-pub fn solve(
-    normals: &DMatrix<f64>,
-    rhs: &[f64],
-    linear: &[f64],
-    trust: f64,
-    boxed: usize,
-) -> Result<DualActiveSetSolution, DualActiveSetFailure> {
+pub fn solve(normals: &DMatrix<f64>, rhs: &[f64], linear: &[f64], trust: f64, boxed: usize) -> Solved {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, checked just above.
         return unsafe { solve_avx2(normals, rhs, linear, trust, boxed) };
     }
-    solve_portable(normals, rhs, linear, trust, boxed)
+    solve_inline(normals, rhs, linear, trust, boxed)
 }
 
 /// [`solve`] compiled for AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn solve_avx2(
-    normals: &DMatrix<f64>,
-    rhs: &[f64],
-    linear: &[f64],
-    trust: f64,
-    boxed: usize,
-) -> Result<DualActiveSetSolution, DualActiveSetFailure> {
+fn solve_avx2(normals: &DMatrix<f64>, rhs: &[f64], linear: &[f64], trust: f64, boxed: usize) -> Solved {
     solve_inline(normals, rhs, linear, trust, boxed)
 }
 
-/// [`solve`] compiled for the baseline target.
-fn solve_portable(
-    normals: &DMatrix<f64>,
-    rhs: &[f64],
-    linear: &[f64],
-    trust: f64,
-    boxed: usize,
-) -> Result<DualActiveSetSolution, DualActiveSetFailure> {
-    solve_inline(normals, rhs, linear, trust, boxed)
-}
-
-/// The method, inlined into each of the builds above (with its helpers).
+/// The method, inlined into [`solve`] and [`solve_avx2`] (with its helpers): one build each.
 #[inline(always)]
-fn solve_inline(
-    normals: &DMatrix<f64>,
-    rhs: &[f64],
-    linear: &[f64],
-    trust: f64,
-    boxed: usize,
-) -> Result<DualActiveSetSolution, DualActiveSetFailure> {
+fn solve_inline(normals: &DMatrix<f64>, rhs: &[f64], linear: &[f64], trust: f64, boxed: usize) -> Solved {
     let n = normals.nrows();
     assert!(boxed <= n, "dual active set: more boxed variables than variables");
     let m = normals.ncols();
@@ -454,7 +428,7 @@ mod tests {
             for _ in 0..4 {
                 let (normals, rhs, linear) = random_qp(&mut rng, n, m);
                 let fast = solve(&normals, &rhs, &linear, trust, n).unwrap();
-                let portable = solve_portable(&normals, &rhs, &linear, trust, n).unwrap();
+                let portable = solve_inline(&normals, &rhs, &linear, trust, n).unwrap();
                 assert_eq!(fast.iterations, portable.iterations);
                 for (a, b) in fast
                     .e

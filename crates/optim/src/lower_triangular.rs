@@ -54,18 +54,13 @@ fn substitute_all(l: &[f64], n: usize, b: &mut [f64], identity: bool) {
         unsafe { substitute_all_avx2(l, n, b, identity) };
         return;
     }
-    substitute_all_portable(l, n, b, identity);
+    substitute_all_inline(l, n, b, identity);
 }
 
 /// [`substitute_all`] compiled for AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn substitute_all_avx2(l: &[f64], n: usize, b: &mut [f64], identity: bool) {
-    substitute_all_inline(l, n, b, identity);
-}
-
-/// [`substitute_all`] compiled for the baseline target.
-fn substitute_all_portable(l: &[f64], n: usize, b: &mut [f64], identity: bool) {
     substitute_all_inline(l, n, b, identity);
 }
 
@@ -183,7 +178,7 @@ mod tests {
             let b = DMatrix::from_fn(n, columns, |_, _| rng.symmetric());
             let (mut fast, mut portable) = (b.clone(), b.clone());
             substitute_all(l.as_slice(), n, fast.as_mut_slice(), false);
-            substitute_all_portable(l.as_slice(), n, portable.as_mut_slice(), false);
+            substitute_all_inline(l.as_slice(), n, portable.as_mut_slice(), false);
             assert!(
                 fast.iter()
                     .zip(portable.iter())
@@ -191,7 +186,7 @@ mod tests {
             );
             let (mut fast, mut portable) = (vec![0.0; n * n], vec![0.0; n * n]);
             substitute_all(l.as_slice(), n, &mut fast, true);
-            substitute_all_portable(l.as_slice(), n, &mut portable, true);
+            substitute_all_inline(l.as_slice(), n, &mut portable, true);
             assert!(fast.iter().zip(&portable).all(|(a, b)| a.to_bits() == b.to_bits()));
         }
     }
