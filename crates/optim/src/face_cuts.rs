@@ -31,18 +31,10 @@ pub fn cut_value(
     max: &[f64],
     a: &mut Vec<f64>,
 ) -> f64 {
-    a.clear();
-    a.resize(min.len(), 0.0);
-    let mut c = 0.0;
-    for (row, muscles) in muscles_of_dof.iter().enumerate() {
-        let n = normal[row];
-        c += n * tau_rows[row];
-        for (k, &m) in muscles.iter().enumerate() {
-            a[m] += n * arms[row][k];
-        }
-    }
+    normal_on_muscles(muscles_of_dof, normal, arms, min.len(), a);
+    let mut c = torque_part(normal, tau_rows);
     for (m, &am) in a.iter().enumerate() {
-        c -= if am > 0.0 { am * max[m] } else { am * min[m] };
+        c -= support_term(am, min[m], max[m]);
     }
     c
 }
@@ -60,31 +52,49 @@ pub fn support_terms(
     a: &mut Vec<f64>,
     terms: &mut [f64],
 ) {
-    a.clear();
-    a.resize(min.len(), 0.0);
-    for (row, muscles) in muscles_of_dof.iter().enumerate() {
-        let n = normal[row];
-        for (k, &m) in muscles.iter().enumerate() {
-            a[m] += n * arms[row][k];
-        }
-    }
+    normal_on_muscles(muscles_of_dof, normal, arms, min.len(), a);
     for (m, (t, &am)) in terms.iter_mut().zip(a.iter()).enumerate() {
-        *t = if am > 0.0 { am * max[m] } else { am * min[m] };
+        *t = support_term(am, min[m], max[m]);
     }
 }
 
 /// [`cut_value`] from the support terms of [`support_terms`]: the same operations in the same
 /// order, so the same value to the last bit (tested).
 pub fn cut_value_from_terms(normal: &[f64], tau_rows: &[f64], terms: &[f64]) -> f64 {
-    debug_assert_eq!(normal.len(), tau_rows.len(), "one normal entry per torque row");
-    let mut c = 0.0;
-    for (n, t) in normal.iter().zip(tau_rows) {
-        c += n * t;
-    }
+    let mut c = torque_part(normal, tau_rows);
     for t in terms {
         c -= t;
     }
     c
+}
+
+/// a = Rᵀn, one entry per muscle (`n_muscles`).
+fn normal_on_muscles(
+    muscles_of_dof: &[Vec<usize>],
+    normal: &[f64],
+    arms: &[Vec<f64>],
+    n_muscles: usize,
+    a: &mut Vec<f64>,
+) {
+    a.clear();
+    a.resize(n_muscles, 0.0);
+    for (row, muscles) in muscles_of_dof.iter().enumerate() {
+        let n = normal[row];
+        for (k, &m) in muscles.iter().enumerate() {
+            a[m] += n * arms[row][k];
+        }
+    }
+}
+
+/// nᵀτ over the torque rows.
+fn torque_part(normal: &[f64], tau_rows: &[f64]) -> f64 {
+    debug_assert_eq!(normal.len(), tau_rows.len(), "one normal entry per torque row");
+    normal.iter().zip(tau_rows).fold(0.0, |c, (n, t)| c + n * t)
+}
+
+/// A muscle's term of h_C(n): its force limit on the side its coefficient (Rᵀn)_m favours.
+fn support_term(am: f64, min: f64, max: f64) -> f64 {
+    if am > 0.0 { am * max } else { am * min }
 }
 
 /// The faces kept per sample, in the order they were added (rows stay where they are, so a
