@@ -11,7 +11,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::quasi_newton::BlockBfgs;
-use crate::step_qp::{StepQp, tie, with_hessian_restart};
+use crate::step_qp::{PreparedStepQp, StepQp, StepQpMethod, tie, with_hessian_restart};
 use argmin::core::{Error as ArgminError, IterState, KV, Problem, Solver, State, TerminationReason, TerminationStatus};
 
 /// A constrained problem: an objective and the constraint functions Kᵢ.
@@ -128,7 +128,11 @@ struct Step {
 /// The step QP (t = σ ≥ 0, the ℓ∞ violation, costing the penalty) through [`StepQp`]: in
 /// e = Lᵀd, with the trust region in H's metric. Its rows are `∇Kᵢᵀd − σ ≤ rhsᵢ`: `ε − Kᵢ` for
 /// the SQP step, other values for the second-order correction; the predicted merit change is
-/// measured from `old_violation` (max(0, maxᵢ Kᵢ − ε) at x).
+/// measured from `old_violation` (max(0, maxᵢ Kᵢ − ε) at x). `prepared`: the preparation of
+/// a QP that differs from this one in `rhs` alone, used and extended; with `None`, the QP is
+/// prepared here and its preparation left there (for the second-order correction, whose QP
+/// differs from the step's in its right-hand sides alone: the same solution to the bit, without
+/// ZᵀHZ, its factor, L⁻¹ and the rows' substitutions again).
 #[allow(clippy::too_many_arguments)]
 fn solve_step(
     h: &BlockBfgs,
@@ -143,8 +147,9 @@ fn solve_step(
     row_groups: &[std::ops::Range<usize>],
     penalty: f64,
     trust: f64,
+    prepared: &mut Option<PreparedStepQp>,
 ) -> Result<Step, String> {
-    let sol = StepQp {
+    let qp = StepQp {
         hessian: h,
         linear: gj,
         t_cost: penalty,
@@ -157,8 +162,14 @@ fn solve_step(
         trust,
         ties,
         row_groups,
-    }
-    .solve()?;
+    };
+    let sol = match prepared {
+        Some(p) => qp.solve_prepared(p, StepQpMethod::ActiveSet)?,
+        None => {
+            let p = prepared.insert(qp.prepare()?);
+            qp.solve_prepared(p, StepQpMethod::ActiveSet)?
+        }
+    };
     let sigma = sol.t.max(0.0);
     // Predicted merit change: linearized J change + penalty × (new linearized violation − old).
     let lin_j: f64 = gj.iter().zip(&sol.d).map(|(a, b)| a * b).sum();
@@ -224,7 +235,7 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
         let (lower, upper, ties) = (&self.lower, &self.upper, &self.ties);
         let (gj, g) = (&self.gj, &self.g);
         let groups = op.row_groups();
-        let solve = |h: &BlockBfgs, rhs: &[f64]| {
+        let solve = |h: &BlockBfgs, rhs: &[f64], prepared: &mut Option<PreparedStepQp>| {
             solve_step(
                 h,
                 gj,
@@ -238,10 +249,15 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
                 &groups,
                 penalty,
                 trust,
+                prepared,
             )
         };
-        let step = match with_hessian_restart(&mut self.hessian, |h| solve(h, &rhs)) {
-            Ok(step) => step,
+        let step_and_preparation = with_hessian_restart(&mut self.hessian, |h| {
+            let mut prepared = None;
+            solve(h, &rhs, &mut prepared).map(|step| (step, prepared))
+        });
+        let (step, mut prepared) = match step_and_preparation {
+            Ok(solved) => solved,
             Err(e) => {
                 // As the minimax SQP: a step QP Clarabel cannot solve ends the run on its best
                 // iterate, saying why.
@@ -287,7 +303,7 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
                     .zip(&self.g)
                     .map(|(kt, gi)| eps - (kt - gi.iter().zip(&step.d).map(|(a, b)| a * b).sum::<f64>()))
                     .collect();
-                if let Ok(soc) = solve(&self.hessian, &rhs_soc) {
+                if let Ok(soc) = solve(&self.hessian, &rhs_soc, &mut prepared) {
                     let trial: Vec<f64> = x.iter().zip(&soc.d).map(|(v, d)| v + d).collect();
                     match op.evaluate(&trial, false, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g) {
                         Ok(j) if self.merit(j, &self.trial_k, eps) <= merit + 0.1 * step.predicted => {

@@ -186,6 +186,23 @@ struct ReducedQp {
     room_up: Vec<f64>,
 }
 
+/// A step QP prepared for its right-hand sides ([`StepQp::prepare`]): the reduced QP, L (H_z =
+/// LLᵀ), L⁻¹ and its column sums, the linear term and the rows transformed so far into e, and
+/// the bound rows.
+pub struct PreparedStepQp {
+    /// Each variable's class of tied variables.
+    class: Vec<usize>,
+    reduced: ReducedQp,
+    l: DMatrix<f64>,
+    inv: DMatrix<f64>,
+    inv_column_sums: Vec<f64>,
+    /// The rows in e (L⁻¹gᵢ) where `transformed` says so; the others as in `reduced`.
+    rows_e: DMatrix<f64>,
+    transformed: Vec<bool>,
+    linear_e: DVector<f64>,
+    bound_rows: Vec<(usize, f64, f64)>,
+}
+
 /// Below this fraction of the largest singular value a direction of a row group is dropped
 /// (the planted-foot rows' gradients come from finite differences: on the kick their
 /// seventh singular value is ~5e-8 of the first, the sixth ~1.6e-2).
@@ -242,6 +259,14 @@ impl StepQp<'_> {
 
     /// Solves the QP by `method`.
     pub fn solve_with(&self, method: StepQpMethod) -> Result<StepSolution, String> {
+        let mut prepared = self.prepare()?;
+        self.solve_prepared(&mut prepared, method)
+    }
+
+    /// What the QP's solution needs of H, the rows, x, its bounds and Δ, but not of the
+    /// right-hand sides: for [`Self::solve_prepared`], once or again with other `rhs` (the
+    /// second-order correction's QP differs from its step QP in them alone).
+    pub fn prepare(&self) -> Result<PreparedStepQp, String> {
         let n = self.x.len();
         let ns = self.rows.len();
         if self.rhs.len() != ns
@@ -286,12 +311,69 @@ impl StepQp<'_> {
                 column[class[j]] += g;
             }
         }
-        let (mut dz, t, multipliers) = self.solve_reduced(&reduced, method)?;
+        let chol = reduced
+            .hessian
+            .clone()
+            .cholesky()
+            .ok_or(HESSIAN_NOT_POSITIVE_DEFINITE)?;
+        let l = chol.l();
+        // L⁻¹; (L⁻ᵀ)_jk = (L⁻¹)_kj, so z_j = Σ_k (L⁻¹)_kj e_k and |z_j| ≤ Δ ‖column j of L⁻¹‖₁.
+        let inv = DMatrix::from_vec(
+            nz,
+            nz,
+            lower_triangular::lower_inverse(l.as_slice(), nz).ok_or(HESSIAN_SINGULAR)?,
+        );
+        // ‖L⁻¹e_j‖₁ per column j of L⁻¹.
+        let inv_column_sums: Vec<f64> = (0..nz).map(|j| inv.column(j).iter().map(|v| v.abs()).sum()).collect();
+        let mut linear_e = reduced.linear.clone();
+        if !lower_triangular::solve_lower_in_place(l.as_slice(), nz, linear_e.as_mut_slice()) {
+            return Err(HESSIAN_SINGULAR.into());
+        }
+        // (j, sign, room): sign·z_j ≤ room.
+        let mut bound_rows: Vec<(usize, f64, f64)> = Vec::new();
+        for (j, column_sum) in inv_column_sums.iter().enumerate() {
+            let reach = self.trust * column_sum;
+            if reduced.room_up[j] < reach {
+                bound_rows.push((j, 1.0, reduced.room_up[j]));
+            }
+            if reduced.room_down[j] < reach {
+                bound_rows.push((j, -1.0, reduced.room_down[j]));
+            }
+        }
+        Ok(PreparedStepQp {
+            class,
+            rows_e: reduced.rows.clone(),
+            transformed: vec![false; ns],
+            reduced,
+            l,
+            inv,
+            inv_column_sums,
+            linear_e,
+            bound_rows,
+        })
+    }
+
+    /// Solves the QP by `method` from `prepared`, which [`Self::prepare`] made from a QP with
+    /// the same H, rows, linear term, x, bounds, Δ, ties and t's terms as this one (only `rhs`
+    /// may differ). The rows this QP's right-hand sides bring within reach that `prepared`
+    /// has not transformed yet are transformed into it; the solution is bitwise the one
+    /// [`Self::solve_with`] gives (each row's substitution is independent of the others').
+    pub fn solve_prepared(&self, prepared: &mut PreparedStepQp, method: StepQpMethod) -> Result<StepSolution, String> {
+        let n = self.x.len();
+        if self.rhs.len() != self.rows.len()
+            || prepared.transformed.len() != self.rows.len()
+            || prepared.class.len() != n
+        {
+            return Err("step QP: the preparation is of another QP".into());
+        }
+        let (mut dz, t, multipliers) = self.solve_reduced(prepared, method)?;
+        let qp = &prepared.reduced;
         // Within the bounds exactly (the QP's tolerance may leave a hair outside): each class
         // within its tightest member's room, so that d = Zz keeps tied pairs exactly equal.
-        for (v, (down, up)) in dz.iter_mut().zip(reduced.room_down.iter().zip(&reduced.room_up)) {
+        for (v, (down, up)) in dz.iter_mut().zip(qp.room_down.iter().zip(&qp.room_up)) {
             *v = v.clamp(-down, *up);
         }
+        let class = &prepared.class;
         let d = (0..n)
             .map(|j| dz[class[j]].clamp(self.lower[j] - self.x[j], self.upper[j] - self.x[j]))
             .collect();
@@ -299,19 +381,15 @@ impl StepQp<'_> {
     }
 
     /// The QP in e = L_zᵀz (H_z = L_zL_zᵀ): returns z, t and the sample rows' multipliers.
-    fn solve_reduced(&self, qp: &ReducedQp, method: StepQpMethod) -> Result<(Vec<f64>, f64, Vec<f64>), String> {
+    fn solve_reduced(
+        &self,
+        prepared: &mut PreparedStepQp,
+        method: StepQpMethod,
+    ) -> Result<(Vec<f64>, f64, Vec<f64>), String> {
+        let qp = &prepared.reduced;
         let n = qp.linear.len();
         let ns = qp.rows.ncols();
-        let chol = qp.hessian.clone().cholesky().ok_or(HESSIAN_NOT_POSITIVE_DEFINITE)?;
-        let l = chol.l();
-        // L⁻¹; (L⁻ᵀ)_jk = (L⁻¹)_kj, so z_j = Σ_k (L⁻¹)_kj e_k and |z_j| ≤ Δ ‖column j of L⁻¹‖₁.
-        let inv = DMatrix::from_vec(
-            n,
-            n,
-            lower_triangular::lower_inverse(l.as_slice(), n).ok_or(HESSIAN_SINGULAR)?,
-        );
-        // ‖L⁻¹e_j‖₁ per column j of L⁻¹.
-        let inv_column_sums: Vec<f64> = (0..n).map(|j| inv.column(j).iter().map(|v| v.abs()).sum()).collect();
+        let inv_column_sums = &prepared.inv_column_sums;
         // With t ≥ 0, a sample row that no step inside the box can reach is left out below
         // (bᵢ ≥ Δ‖L⁻¹gᵢ‖₁). Rows that the bound ‖L⁻¹gᵢ‖₁ ≤ Σ_j |g_ij|‖L⁻¹e_j‖₁ already shows
         // out of reach (with a margin for rounding) are not transformed at all: O(n) each
@@ -325,36 +403,38 @@ impl StepQp<'_> {
                 .rows
                 .column(i)
                 .iter()
-                .zip(&inv_column_sums)
+                .zip(inv_column_sums)
                 .map(|(g, c)| g.abs() * c)
                 .sum();
             self.rhs[i] < self.trust * bound * (1.0 + REACH_MARGIN)
         };
         let candidates: Vec<usize> = (0..ns).filter(|&i| reachable(i)).collect();
-        // Sample rows in e: L⁻¹gᵢ (for the candidates; the other columns are never read); the
-        // linear term likewise.
-        let mut rows_e = qp.rows.clone();
-        let mut gathered = DMatrix::from_fn(n, candidates.len(), |k, c| qp.rows[(k, candidates[c])]);
-        let mut linear_e = qp.linear.clone();
-        if !lower_triangular::solve_lower_in_place(l.as_slice(), n, gathered.as_mut_slice())
-            || !lower_triangular::solve_lower_in_place(l.as_slice(), n, linear_e.as_mut_slice())
-        {
-            return Err(HESSIAN_SINGULAR.into());
-        }
-        for (c, &i) in candidates.iter().enumerate() {
-            rows_e.column_mut(i).copy_from(&gathered.column(c));
-        }
-        // (j, sign, room): sign·z_j ≤ room.
-        let mut bound_rows: Vec<(usize, f64, f64)> = Vec::new();
-        for (j, column_sum) in inv_column_sums.iter().enumerate() {
-            let reach = self.trust * column_sum;
-            if qp.room_up[j] < reach {
-                bound_rows.push((j, 1.0, qp.room_up[j]));
+        // Sample rows in e: L⁻¹gᵢ for the candidates not transformed yet (the other columns
+        // are never read).
+        let fresh: Vec<usize> = candidates
+            .iter()
+            .copied()
+            .filter(|&i| !prepared.transformed[i])
+            .collect();
+        if !fresh.is_empty() {
+            let mut gathered = DMatrix::from_fn(n, fresh.len(), |k, c| qp.rows[(k, fresh[c])]);
+            if !lower_triangular::solve_lower_in_place(prepared.l.as_slice(), n, gathered.as_mut_slice()) {
+                return Err(HESSIAN_SINGULAR.into());
             }
-            if qp.room_down[j] < reach {
-                bound_rows.push((j, -1.0, qp.room_down[j]));
+            for (c, &i) in fresh.iter().enumerate() {
+                prepared.rows_e.column_mut(i).copy_from(&gathered.column(c));
+                prepared.transformed[i] = true;
             }
         }
+        let PreparedStepQp {
+            reduced: qp,
+            rows_e,
+            inv,
+            linear_e,
+            bound_rows,
+            ..
+        } = &*prepared;
+        let bound_rows = &bound_rows[..];
         // With t ≥ 0, a sample row that no step inside the box can reach (bᵢ ≥ Δ‖L⁻¹gᵢ‖₁ ≥
         // gᵢᵀd − t) is implied by the box and left out: the same QP, a smaller KKT system (most
         // of the spacetime SQP's ZMP and planted-foot rows are far from their bounds).
@@ -390,7 +470,7 @@ impl StepQp<'_> {
         }
         if method == StepQpMethod::ActiveSet
             && self.t_nonnegative
-            && let Some(solution) = self.solve_by_active_set(qp, &rows_e, &linear_e, &inv, &posed, &groups, &bound_rows)
+            && let Some(solution) = self.solve_by_active_set(qp, rows_e, linear_e, inv, &posed, &groups, bound_rows)
         {
             return Ok(solution);
         }
@@ -735,6 +815,81 @@ mod tests {
     fn step_cost(h: &DMatrix<f64>, c: &[f64], w: f64, sol: &StepSolution) -> f64 {
         let d = DVector::from_column_slice(&sol.d);
         0.5 * d.dot(&(h * &d)) + c.iter().zip(&sol.d).map(|(a, b)| a * b).sum::<f64>() + w * sol.t
+    }
+
+    #[test]
+    fn a_preparation_reused_for_other_right_hand_sides_gives_bitwise_the_fresh_solution() {
+        // As the second-order correction reuses its step QP's preparation: the first right-hand
+        // sides leave rows out of reach (untransformed), the second bring them in; the reused
+        // preparation must give bitwise the fresh QP's step, t and multipliers, by both methods.
+        let n = 12;
+        let mut rng = crate::test_rng::Rng(0x9e37_79b9_7f4a_7c15);
+        let mut uniform = move || rng.symmetric();
+        let mut h = BlockBfgs::new(n, None);
+        for _ in 0..6 {
+            let s: Vec<f64> = (0..n).map(|_| uniform()).collect();
+            let y: Vec<f64> = s.iter().map(|v| 2.0 * v + 0.5 * uniform()).collect();
+            h.update(&s, &y);
+        }
+        let (a, b): (Vec<f64>, Vec<f64>) = (0..n).map(|_| (uniform(), uniform())).unzip();
+        let mut rows: Vec<Vec<f64>> = (0..20).map(|_| (0..n).map(|_| uniform()).collect()).collect();
+        for _ in 0..10 {
+            let (ca, cb) = (uniform(), uniform());
+            rows.push(a.iter().zip(&b).map(|(x, y)| ca * x + cb * y).collect());
+        }
+        let linear: Vec<f64> = (0..n).map(|_| 3.0 * uniform()).collect();
+        let x = vec![0.0; n];
+        let (mut lower, upper) = (vec![-5.0; n], vec![5.0; n]);
+        lower[3] = -0.05;
+        let group = 20..30;
+        // Far rows first (most out of reach), then near and violated ones.
+        let first: Vec<f64> = (0..30).map(|i| if i % 2 == 0 { 50.0 } else { 0.3 }).collect();
+        let second: Vec<f64> = (0..30).map(|i| -0.5 + 0.1 * (i % 4) as f64).collect();
+        let with_first = StepQp {
+            hessian: &h,
+            linear: &linear,
+            t_cost: 10.0,
+            t_nonnegative: true,
+            rows: &rows,
+            rhs: &first,
+            x: &x,
+            lower: &lower,
+            upper: &upper,
+            trust: 0.8,
+            ties: &[(1, 5)],
+            row_groups: std::slice::from_ref(&group),
+        };
+        let with_second = StepQp {
+            rhs: &second,
+            ..with_first
+        };
+        for method in [StepQpMethod::ActiveSet, StepQpMethod::InteriorPoint] {
+            let mut prepared = with_first.prepare().unwrap();
+            let a = with_first.solve_prepared(&mut prepared, method).unwrap();
+            let before = prepared.transformed.iter().filter(|&&t| t).count();
+            let reused = with_second.solve_prepared(&mut prepared, method).unwrap();
+            let after = prepared.transformed.iter().filter(|&&t| t).count();
+            assert!(
+                before < after,
+                "the second QP brought no new row within reach ({before} → {after})"
+            );
+            for (qp, got) in [(&with_first, &a), (&with_second, &reused)] {
+                let fresh = qp.solve_with(method).unwrap();
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&got.d), bits(&fresh.d), "{method:?}: d");
+                assert_eq!(got.t.to_bits(), fresh.t.to_bits(), "{method:?}: t");
+                assert_eq!(
+                    bits(&got.multipliers),
+                    bits(&fresh.multipliers),
+                    "{method:?}: multipliers"
+                );
+            }
+            assert!(
+                reused.t > 1e-6,
+                "the second right-hand sides are violated: t = {}",
+                reused.t
+            );
+        }
     }
 
     #[test]
