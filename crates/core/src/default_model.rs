@@ -22,7 +22,10 @@
 //! the sum, the centre of mass the mass-weighted mean, and the inertia the sum of each part's
 //! inertia turned into talus axes plus its parallel-axis term, about the fused centre of mass.
 //! Path points on the calcaneus and toes are re-expressed in the foot frame, so every muscle
-//! point keeps its place in ground. The three meshes stay on the foot.
+//! point keeps its place in ground. So are the meshes: `talus.vtp` keeps the identity placement,
+//! `foot.vtp` (drawn in the calcaneus frame) and `bofoot.vtp` (in the toes frame) get the
+//! calcaneus' and the toes' poses in the talus frame as their placements (`l_`-prefixed files on
+//! the left), with gait2392's scale factors (all 1).
 //!
 //! # Patella
 //!
@@ -40,8 +43,11 @@
 //! side (ercspn, intobl, extobl) are therefore dropped, leaving 86 muscles.
 //!
 //! gait2392's `torso` (head, arms and trunk in one body, moved by the 3-DOF `back` joint) is
-//! split. `chest` keeps the torso's joint, frames, coordinates and meshes (the skull and jaw
-//! meshes are drawn in the torso frame, so they stay with it); the head, upper arms, forearms
+//! split. `chest` keeps the torso's joint, frames, coordinates and its spine and rib meshes
+//! (`hat_spine.vtp`, `hat_ribs.vtp`, identity placement); the skull and jaw meshes
+//! (`hat_skull.vtp`, `hat_jaw.vtp`, drawn in the torso frame) move to `head`, placed there by the
+//! torso's pose in the head frame at the default pose (a translation by minus the neck joint's
+//! position in the chest), so that they move with the neck; the head, upper arms, forearms
 //! and hands are new segments with de Leva's (1996, male) fractions of the legs model's total
 //! mass M: head 0.0694·M, upper arm 0.0271·M, forearm 0.0162·M, hand 0.0061·M. The chest gets
 //! the rest of the torso's mass, so the total mass is gait2392's. Segment lengths are de Leva's
@@ -104,8 +110,8 @@ use crate::error::{ModelError, ModelResult};
 use crate::function::Function;
 use crate::kinematics::{KinematicsData, update_kinematics};
 use crate::model::{
-    AxisKind, Body, Coordinate, Joint, Model, MotionType, Muscle, MuscleGroup, PathPoint, PathPointKind, Sole,
-    TransformAxis,
+    AxisKind, Body, BodyMesh, Coordinate, Joint, Model, MotionType, Muscle, MuscleGroup, PathPoint, PathPointKind,
+    Sole, TransformAxis,
 };
 use crate::transform::Transform;
 
@@ -209,6 +215,9 @@ const PATELLA_IN_TIBIA: DVec3 = DVec3::new(0.055, 0.025, 0.0018);
 
 /// de Leva's lengths scaled to gait2392's vertex height (1.682 m / 1.741 m).
 const LENGTH_SCALE: f64 = 0.966;
+/// The torso's meshes that belong to the head (skull and jaw); the spine and ribs stay on the
+/// chest.
+const HEAD_MESHES: [&str; 2] = ["hat_skull.vtp", "hat_jaw.vtp"];
 /// Top of the skull mesh (`hat_skull.vtp`) in the torso frame (m).
 const SKULL_TOP_Y: f64 = 0.6506;
 /// The neck joint's (C7's) x in the torso frame (m).
@@ -396,6 +405,7 @@ pub fn build_paper_body(legs: &Model) -> ModelResult<Model> {
     let torso = legs.bodies[source_body(legs, "torso")?].clone();
     add_upper_body(legs.total_mass(), &mut model)?;
     fit_chest(&mut model, &torso)?;
+    move_head_meshes(&mut model)?;
     model.couplers = map_couplers(legs, &coordinate_map)?;
     model.muscles = map_muscles(legs, &placement, &coordinate_map)?;
     model.groups = muscle_groups(legs, &model.muscles)?;
@@ -724,8 +734,36 @@ fn combine_bodies(parts: &[(&Body, Transform)]) -> ModelResult<Body> {
         mass,
         mass_center: center,
         inertia: inertia_array(inertia),
-        meshes: parts.iter().flat_map(|(b, _)| b.meshes.clone()).collect(),
+        meshes: parts
+            .iter()
+            .flat_map(|(b, x)| b.meshes.iter().map(|m| placed_mesh(m, x)))
+            .collect(),
     })
+}
+
+/// `mesh`, drawn on a body whose pose in the new frame is `x`, re-expressed in the new frame.
+fn placed_mesh(mesh: &BodyMesh, x: &Transform) -> BodyMesh {
+    BodyMesh {
+        placement: x.compose(&mesh.placement),
+        ..mesh.clone()
+    }
+}
+
+/// Moves the chest's [`HEAD_MESHES`] to the head, re-expressed in the head frame at the default
+/// pose (the neck angles 0), so that they keep their place in ground.
+fn move_head_meshes(model: &mut Model) -> ModelResult<()> {
+    let chest = segment_index("chest")?;
+    let head = segment_index("head")?;
+    let data = KinematicsData::new(model);
+    let x_head_chest = relative_pose(&data, head, chest);
+    let (moved, kept): (Vec<BodyMesh>, Vec<BodyMesh>) = std::mem::take(&mut model.bodies[chest].meshes)
+        .into_iter()
+        .partition(|m| HEAD_MESHES.contains(&m.file.as_str()));
+    model.bodies[chest].meshes = kept;
+    model.bodies[head]
+        .meshes
+        .extend(moved.iter().map(|m| placed_mesh(m, &x_head_chest)));
+    Ok(())
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -23,6 +23,7 @@ pub mod skeleton_map;
 pub mod spline;
 pub mod storage;
 pub mod transform;
+pub mod vtp;
 
 pub use error::{ModelError, ModelResult};
 pub use model::Model;

@@ -27,9 +27,78 @@ pub struct Body {
     pub mass_center: DVec3,
     /// Inertia about the centre of mass in body axes: `[xx, yy, zz, xy, xz, yz]` (kg·m²).
     pub inertia: [f64; 6],
-    /// Mesh files the source model shows on this body (visual only).
+    /// Meshes the source model shows on this body (visual only), each placed in the body frame.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub meshes: Vec<String>,
+    pub meshes: Vec<BodyMesh>,
+}
+
+/// A mesh drawn on a body (visual only): a file the source model names, scaled in its own frame
+/// and placed in the body's. A vertex `v` of the file lies at
+/// `placement.transform_point(scale * v)` in the body frame.
+///
+/// In the JSON model format it is `{"file": …, "placement": …, "scale": …}` (placement and
+/// scale left out when identity and 1); a plain string, as older model files have it, is the
+/// file with identity placement and unit scale.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(from = "BodyMeshForm")]
+pub struct BodyMesh {
+    /// The mesh file's name as the source model gives it, e.g. `femur_r.vtp`.
+    pub file: String,
+    /// `X_body_mesh`: the pose of the mesh's frame in the body's frame.
+    #[serde(skip_serializing_if = "Transform::is_identity")]
+    pub placement: Transform,
+    /// Scale factors along the mesh frame's axes (OpenSim `scale_factors`).
+    #[serde(skip_serializing_if = "is_unit_scale")]
+    pub scale: DVec3,
+}
+
+impl BodyMesh {
+    /// A mesh in the body's own frame at its own size.
+    pub fn new(file: impl Into<String>) -> Self {
+        Self {
+            file: file.into(),
+            placement: Transform::IDENTITY,
+            scale: DVec3::ONE,
+        }
+    }
+
+    /// Where the mesh vertex `v` (in the file's frame and units) lies in the body frame.
+    pub fn place(&self, v: DVec3) -> DVec3 {
+        self.placement.transform_point(self.scale * v)
+    }
+}
+
+fn is_unit_scale(scale: &DVec3) -> bool {
+    *scale == DVec3::ONE
+}
+
+fn unit_scale() -> DVec3 {
+    DVec3::ONE
+}
+
+/// The forms a [`BodyMesh`] is read from.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum BodyMeshForm {
+    /// The file name alone (model files before placements).
+    File(String),
+    /// The file with its placement and scale.
+    Placed {
+        file: String,
+        #[serde(default)]
+        placement: Transform,
+        #[serde(default = "unit_scale")]
+        scale: DVec3,
+    },
+}
+
+impl From<BodyMeshForm> for BodyMesh {
+    fn from(form: BodyMeshForm) -> Self {
+        match form {
+            BodyMeshForm::File(file) => BodyMesh::new(file),
+            BodyMeshForm::Placed { file, placement, scale } => BodyMesh { file, placement, scale },
+        }
+    }
 }
 
 impl Body {
@@ -391,6 +460,16 @@ impl Model {
                 return Err(ModelError::new(format!(
                     "body '{}': mass centre or inertia is not finite",
                     b.name
+                )));
+            }
+            if let Some(m) = b
+                .meshes
+                .iter()
+                .find(|m| !m.placement.is_finite() || !m.scale.is_finite())
+            {
+                return Err(ModelError::new(format!(
+                    "body '{}': mesh '{}' has a placement or scale that is not finite",
+                    b.name, m.file
                 )));
             }
             if self.bodies[..i].iter().any(|o| o.name == b.name) {

@@ -1,6 +1,6 @@
 //! Import of OpenSim `.osim` models (format 4.x, and the 2.x/3.x layout of `Version="20303"`).
 //!
-//! Covered: bodies (mass, centre of mass, inertia, meshes); `CustomJoint` with its
+//! Covered: bodies (mass, centre of mass, inertia, meshes with their scale factors); `CustomJoint` with its
 //! `SpatialTransform`, `PinJoint`, `SliderJoint`, `WeldJoint`, `GimbalJoint`, `UniversalJoint`;
 //! offset frames; coordinates (range, default, clamped, locked); `CoordinateCouplerConstraint`;
 //! muscles of classes `Thelen2003Muscle`, `Millard2012EquilibriumMuscle`, `Schutte1993Muscle`
@@ -129,7 +129,7 @@ struct RawBody {
     mass: f64,
     mass_center: DVec3,
     inertia: [f64; 6],
-    meshes: Vec<String>,
+    meshes: Vec<BodyMesh>,
 }
 
 fn last_component(path: &str) -> &str {
@@ -497,14 +497,42 @@ impl<'a, 'input> Reader<'a, 'input> {
             if let Some(g) = child(b, "attached_geometry") {
                 for m in elements(g) {
                     if let Some(f) = child(m, "mesh_file") {
-                        meshes.push(self.text(f).to_string());
+                        let scale = self.child_vec3(m, "scale_factors")?.unwrap_or(DVec3::ONE);
+                        meshes.push(BodyMesh {
+                            scale,
+                            ..BodyMesh::new(self.text(f))
+                        });
                     }
                 }
             }
         } else if let Some(vis) = child(b, "VisibleObject")
             && let Some(files) = child(vis, "geometry_files")
         {
-            meshes.extend(self.text(files).split_whitespace().map(str::to_string));
+            // The 2.x layout: one scale and one transform (X-Y-Z body-fixed rotations in rad,
+            // then the translation) for all of the body's files.
+            let scale = self.child_vec3(vis, "scale_factors")?.unwrap_or(DVec3::ONE);
+            let placement = match child(vis, "transform") {
+                Some(t) => match self.numbers(t)?.as_slice() {
+                    [rx, ry, rz, tx, ty, tz] => {
+                        Transform::from_xyz_body_fixed(DVec3::new(*rx, *ry, *rz), DVec3::new(*tx, *ty, *tz))
+                    }
+                    v => {
+                        return Err(self.err(
+                            t,
+                            format!(
+                                "body '{name}': <transform> needs 6 numbers (rX rY rZ tx ty tz), found {}",
+                                v.len()
+                            ),
+                        ));
+                    }
+                },
+                None => Transform::IDENTITY,
+            };
+            meshes.extend(self.text(files).split_whitespace().map(|file| BodyMesh {
+                file: file.to_string(),
+                placement,
+                scale,
+            }));
         }
         Ok(RawBody {
             name,

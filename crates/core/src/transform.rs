@@ -79,6 +79,11 @@ impl Transform {
         self.rotation * v
     }
 
+    /// True when this is exactly the identity.
+    pub fn is_identity(&self) -> bool {
+        *self == Self::IDENTITY
+    }
+
     /// True when both parts are finite.
     pub fn is_finite(&self) -> bool {
         self.rotation.is_finite() && self.translation.is_finite()

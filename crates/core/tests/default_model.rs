@@ -232,8 +232,12 @@ fn feet_are_fused_and_mtp_subtalar_gone() {
             .map(|p| &legs.bodies[legs.body_index(&format!("{p}{side}")).unwrap_or_else(|| panic!("{p}"))]);
         let mass: f64 = parts.iter().map(|b| b.mass).sum();
         assert!((foot.mass - mass).abs() < 1e-15);
-        let meshes: Vec<String> = parts.iter().flat_map(|b| b.meshes.clone()).collect();
-        assert_eq!(foot.meshes, meshes);
+        let meshes: Vec<&str> = parts
+            .iter()
+            .flat_map(|b| b.meshes.iter().map(|m| m.file.as_str()))
+            .collect();
+        let fused: Vec<&str> = foot.meshes.iter().map(|m| m.file.as_str()).collect();
+        assert_eq!(fused, meshes);
         assert!(!meshes.is_empty());
         let ankle = &body.joints[body.body_index(&format!("foot{side}")).unwrap()];
         assert_eq!(ankle.name, format!("ankle{side}"));
@@ -582,6 +586,16 @@ fn shipped_asset_is_up_to_date() {
     assert_same_model(&default_model(), &fresh);
 }
 
+/// Rewrites the shipped asset with the converter's output (byte for byte what
+/// `sinew model convert --paper-body` writes), the command the staleness message names.
+#[test]
+#[ignore = "writes assets/models/sinew_default.json"]
+fn regenerate() {
+    let (_, fresh) = paper();
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/models/sinew_default.json");
+    std::fs::write(&path, fresh.to_json_string()).expect("the asset is writable");
+}
+
 #[test]
 fn default_model_round_trips_through_json() {
     let shipped = default_model();
@@ -627,4 +641,103 @@ fn non_gait2392_input_is_an_error() {
     };
     let e = build_paper_body(&empty).unwrap_err();
     assert!(e.message.contains("pelvis"), "{e}");
+}
+
+/// A mesh vertex's place in ground: through the mesh's placement and its body's pose.
+fn mesh_vertex_in_ground(model: &Model, data: &KinematicsData, body: &str, file: &str, v: DVec3) -> DVec3 {
+    let b = model.body_index(body).unwrap_or_else(|| panic!("{body}"));
+    let mesh = model.bodies[b]
+        .meshes
+        .iter()
+        .find(|m| m.file == file)
+        .unwrap_or_else(|| panic!("{body} has no mesh {file}"));
+    data.point(b, mesh.place(v))
+}
+
+/// The bounding-box corners and centre of a shipped mesh: vertices to follow through the frames.
+fn shipped_mesh_vertices(file: &str) -> Vec<DVec3> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../assets/geometry")
+        .join(file);
+    let mesh = sinew_core::vtp::load_vtp(&path).unwrap_or_else(|e| panic!("{e}"));
+    let (lo, hi) = mesh.bounds().expect("points");
+    vec![lo, hi, 0.5 * (lo + hi), mesh.positions[0]]
+}
+
+#[test]
+fn meshes_keep_their_place_in_ground() {
+    let (legs, body) = paper();
+    // The default pose of the paper body is gait2392's with subtalar and MTP at 0 (their
+    // defaults); the neck has no gait2392 counterpart and sits at 0.
+    let source = kinematics_at(&legs, &[]);
+    let paper = kinematics_at(&body, &[]);
+    let cases = [
+        ("calcn_r", "foot_r", "foot.vtp"),
+        ("toes_r", "foot_r", "bofoot.vtp"),
+        ("talus_r", "foot_r", "talus.vtp"),
+        ("calcn_l", "foot_l", "l_foot.vtp"),
+        ("toes_l", "foot_l", "l_bofoot.vtp"),
+        ("torso", "head", "hat_skull.vtp"),
+        ("torso", "head", "hat_jaw.vtp"),
+        ("torso", "chest", "hat_spine.vtp"),
+        ("torso", "chest", "hat_ribs.vtp"),
+        ("femur_r", "femur_r", "femur_r.vtp"),
+        ("pelvis", "pelvis", "sacrum.vtp"),
+    ];
+    for (from, to, file) in cases {
+        for v in shipped_mesh_vertices(file) {
+            let want = mesh_vertex_in_ground(&legs, &source, from, file, v);
+            let got = mesh_vertex_in_ground(&body, &paper, to, file, v);
+            assert!(
+                (got - want).length() < 1e-12,
+                "{file} on {to}: vertex {v} at {got}, gait2392's {from} puts it at {want}"
+            );
+        }
+    }
+    // The calcaneus and toes are placed away from the talus frame (a test of the placement,
+    // not of identities), and the skull goes with the head when the neck turns.
+    let foot = &body.bodies[body.body_index("foot_r").unwrap()];
+    assert!(
+        foot.meshes
+            .iter()
+            .filter(|m| m.file != "talus.vtp")
+            .all(|m| m.placement.translation.length() > 0.04)
+    );
+    let skull = shipped_mesh_vertices("hat_skull.vtp")[1];
+    let bent = kinematics_at(&body, &[("neck_extension", 0.5)]);
+    let moved = mesh_vertex_in_ground(&body, &bent, "head", "hat_skull.vtp", skull);
+    let still = mesh_vertex_in_ground(&body, &paper, "head", "hat_skull.vtp", skull);
+    assert!((moved - still).length() > 0.03, "the skull follows the neck");
+    // Spine and ribs stay on the chest; skull and jaw are on the head only.
+    let files = |b: &str| -> Vec<String> {
+        body.bodies[body.body_index(b).unwrap()]
+            .meshes
+            .iter()
+            .map(|m| m.file.clone())
+            .collect()
+    };
+    assert_eq!(files("chest"), ["hat_spine.vtp", "hat_ribs.vtp"]);
+    assert_eq!(files("head"), ["hat_jaw.vtp", "hat_skull.vtp"]);
+}
+
+#[test]
+fn plain_mesh_names_of_older_model_files_still_load() {
+    let mut json: Value = serde_json::from_str(DEFAULT_MODEL_JSON).unwrap();
+    json["bodies"][1]["meshes"] = serde_json::json!(["femur_r.vtp"]);
+    json["bodies"][4]["meshes"][1] = serde_json::json!({
+        "file": "foot.vtp",
+        "scale": [2.0, 1.0, 1.0]
+    });
+    let model = Model::from_json_str(&json.to_string(), "old.json").expect("loads");
+    let femur = &model.bodies[1].meshes[0];
+    assert_eq!(femur.file, "femur_r.vtp");
+    assert_eq!(femur.place(DVec3::new(0.1, 0.2, 0.3)), DVec3::new(0.1, 0.2, 0.3));
+    let foot = &model.bodies[4].meshes[1];
+    assert_eq!(foot.place(DVec3::new(0.1, 0.2, 0.3)), DVec3::new(0.2, 0.2, 0.3));
+    // Written back, the identity placement and unit scale are left out.
+    let text = model.to_json_string();
+    assert!(
+        text.contains("\"file\": \"femur_r.vtp\"\n"),
+        "identity placement and unit scale omitted"
+    );
 }

@@ -14,6 +14,7 @@ use sinew_optim::motion::SplineMotion;
 use sinew_optim::project::Project;
 use sinew_optim::repair::RepairSettings;
 
+use super::bone_meshes::BoneMeshes;
 use super::camera::OrbitCamera;
 use super::colormap::{linear, viridis_color32};
 use super::file_session::{Document, FileEvent, FileSession};
@@ -26,7 +27,7 @@ use super::picking::{Pick, describe, force_unit, pick};
 use super::plots::{self, PlotPanel, PlotView};
 use super::pose_drag::PoseDrag;
 use super::renderer::{self, Uniforms, ViewportCallback};
-use super::scene::{ARROW_METRES_PER_UNIT, ARROW_MIN_TAU, SceneBuilder, SceneOptions, TAU_EXT, coordinates_at};
+use super::scene::{ARROW_METRES_PER_UNIT, ARROW_MIN_TAU, BONE, SceneBuilder, SceneOptions, TAU_EXT, coordinates_at};
 use super::solver_panel::{SolverAction, SolverPanel, SolverUpdate};
 use super::timeline::{self, TimelineView};
 use super::worker::{RepairWorker, WorkerEvent, start_repair};
@@ -57,6 +58,9 @@ pub struct AppState {
     pub original: SplineMotion,
     /// Repair settings from the project's solver section.
     pub settings: RepairSettings,
+    /// The folder of the model file, where its bone meshes are looked for first (None: the
+    /// built-in model).
+    pub model_dir: Option<std::path::PathBuf>,
 }
 
 impl AppState {
@@ -73,7 +77,9 @@ impl AppState {
     pub fn rebuilt(&self, change: impl FnOnce(&mut Project)) -> Result<Self, String> {
         let mut project = self.project.clone();
         change(&mut project);
-        Self::new(project, self.problem.body.model.clone(), self.source.clone())
+        let mut state = Self::new(project, self.problem.body.model.clone(), self.source.clone())?;
+        state.model_dir.clone_from(&self.model_dir);
+        Ok(state)
     }
 
     /// A session on `project` with its resolved `model`.
@@ -86,6 +92,7 @@ impl AppState {
             problem: Arc::new(problem),
             original,
             settings,
+            model_dir: None,
         })
     }
 }
@@ -140,6 +147,8 @@ pub struct SinewApp {
     framed: bool,
     bounds: (Vec3, Vec3),
     builder: SceneBuilder,
+    /// The model's bone meshes (shared with the renderer, uploaded once).
+    bone_meshes: Arc<BoneMeshes>,
     q: Vec<f64>,
     options: SceneOptions,
     worker: Option<RepairWorker>,
@@ -202,9 +211,17 @@ impl SinewApp {
         files: FileSession,
     ) -> Self {
         let mut builder = SceneBuilder::new(&state.problem);
+        let bone_meshes = Arc::new(BoneMeshes::load(&state.problem.body.model, state.model_dir.as_deref()));
+        builder.set_meshed_bodies(&bone_meshes.meshed);
         let bounds = builder.motion_bounds(&state.problem, &state.original);
         let (evaluator, status) = match ForceEvaluator::start(Arc::clone(&state.problem), ctx.clone()) {
-            Ok(e) => (Some(e), (format!("Opened {}.", state.source), false)),
+            Ok(e) => (
+                Some(e),
+                match &bone_meshes.note {
+                    Some(note) => (format!("Opened {}. {note}", state.source), false),
+                    None => (format!("Opened {}.", state.source), false),
+                },
+            ),
             Err(e) => (None, (e, true)),
         };
         let sliders = DofSlider::for_model(&state.problem.body.model, &state.problem.dofs);
@@ -238,6 +255,7 @@ impl SinewApp {
             framed: false,
             bounds,
             builder,
+            bone_meshes,
             q,
             options: SceneOptions::default(),
             worker: None,
@@ -830,6 +848,11 @@ impl SinewApp {
         ui.horizontal_wrapped(|ui| {
             ui.checkbox(&mut self.options.muscles, "muscles");
             ui.checkbox(&mut self.options.bones, "bones");
+            ui.add_enabled(
+                self.options.bones && self.bone_meshes.meshed.iter().any(|&m| m),
+                egui::Checkbox::new(&mut self.options.bone_meshes, "bone meshes"),
+            )
+            .on_hover_text("The model's own bone meshes (gait2392's); off: capsules");
             ui.checkbox(&mut self.options.markers, "COM, ZMP, support");
             ui.checkbox(&mut self.options.torques, "τ_ext arrows");
         });
@@ -838,9 +861,12 @@ impl SinewApp {
         }
         if let Viewport3d::Ready(samples, adapter) = &self.viewport {
             ui.label(
-                RichText::new(format!("3-D view: wgpu on {adapter}, {samples}× MSAA"))
-                    .weak()
-                    .small(),
+                RichText::new(format!(
+                    "3-D view: wgpu on {adapter}, {samples}× MSAA, {} bone mesh triangles",
+                    self.bone_meshes.triangles()
+                ))
+                .weak()
+                .small(),
             );
         }
     }
@@ -1033,6 +1059,7 @@ impl SinewApp {
                     sky_bottom: lin(SKY_BOTTOM, 1.0),
                     floor_color: lin(FLOOR, 0.96),
                     grid_color: lin(GRID, 0.9),
+                    bone_color: lin(BONE, 1.0),
                 };
                 let ppp = ui.ctx().pixels_per_point();
                 let size_px = [
@@ -1041,12 +1068,16 @@ impl SinewApp {
                 ];
                 let focal_px = 0.5 * size_px[1] as f32 / (0.5 * self.camera.fov_y).tan();
                 let mut instances = Vec::new();
-                let fine = order_by_detail(&scene.instances, eye, focal_px, &mut instances);
+                let drawn = scene.instances.get(scene.pick_only..).unwrap_or_default();
+                let fine = order_by_detail(drawn, eye, focal_px, &mut instances);
+                let bones = (!scene.bone_poses.is_empty()).then(|| Arc::clone(&self.bone_meshes));
                 ui.painter().add(egui_wgpu::Callback::new_paint_callback(
                     rect,
                     ViewportCallback {
                         instances,
                         fine,
+                        bones,
+                        bone_poses: scene.bone_poses.clone(),
                         uniforms,
                         size_px,
                     },
@@ -1177,6 +1208,7 @@ impl SinewApp {
     fn swap_edited_state(&mut self, state: AppState, ctx: &egui::Context) {
         self.phases = support_phases(&state.problem);
         self.builder = SceneBuilder::new(&state.problem);
+        self.builder.set_meshed_bodies(&self.bone_meshes.meshed);
         self.state = state;
         self.initial_max_k = None;
         self.version += 1;

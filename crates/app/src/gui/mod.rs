@@ -20,8 +20,10 @@
 pub mod app;
 pub mod app_dirs;
 pub mod autosave;
+pub mod bone_meshes;
 pub mod camera;
 pub mod colormap;
+pub mod embedded_geometry;
 pub mod file_job;
 pub mod file_kind;
 pub mod file_session;
@@ -31,6 +33,7 @@ pub mod history;
 pub mod keyframe_editor;
 pub mod keyframe_set;
 pub mod level_of_detail;
+pub mod mesh_decimation;
 pub mod muscle_groups;
 pub mod native_dialog;
 pub mod path_entry;

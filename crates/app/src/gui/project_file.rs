@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use sinew_core::atomic_write::write_atomic;
 use sinew_optim::motion::SplineMotion;
-use sinew_optim::project::{Project, base_dir};
+use sinew_optim::project::{DEFAULT_MODEL_REF, Project, base_dir};
 
 use super::app::AppState;
 
@@ -24,12 +24,23 @@ pub struct Loaded {
     pub note: String,
 }
 
+/// The folder of the model file `project` names from `base` (its file's folder), where the
+/// model's bone meshes are looked for; None for the built-in model.
+fn model_dir(project: &Project, base: &Path) -> Option<PathBuf> {
+    if project.model == DEFAULT_MODEL_REF {
+        return None;
+    }
+    base.join(&project.model).parent().map(Path::to_path_buf)
+}
+
 /// Opens the project at `path` (its model resolved next to it) as a new session.
 pub fn open_project(path: &Path) -> Result<Loaded, String> {
     let start = Instant::now();
     let (project, model) = Project::load_with_model(path).map_err(|e| e.to_string())?;
     let source = path.display().to_string();
-    let state = AppState::new(project, model, source.clone()).map_err(|e| format!("{source}: {e}"))?;
+    let dir = model_dir(&project, &base_dir(path));
+    let mut state = AppState::new(project, model, source.clone()).map_err(|e| format!("{source}: {e}"))?;
+    state.model_dir = dir;
     Ok(Loaded {
         state,
         path: Some(path.to_path_buf()),
@@ -47,7 +58,9 @@ pub fn import_motion(path: &Path) -> Result<Loaded, String> {
         .resolve_model(&base_dir(&out))
         .map_err(|e| format!("{}: {e}", path.display()))?;
     let source = format!("{} (imported, not saved)", path.display());
-    let state = AppState::new(project, model, source).map_err(|e| format!("{}: {e}", path.display()))?;
+    let dir = model_dir(&project, &base_dir(&out));
+    let mut state = AppState::new(project, model, source).map_err(|e| format!("{}: {e}", path.display()))?;
+    state.model_dir = dir;
     Ok(Loaded {
         state,
         path: None,

@@ -2,7 +2,10 @@
 //! into an offscreen colour target (multisampled when the adapter allows, cleared transparent)
 //! with a depth texture, both created and resized here and kept in egui's callback resources:
 //! instanced from two meshes, a fine one for capsules that cover a few pixels or more and a coarse
-//! one for thin or distant ones (see [`super::level_of_detail`]). `paint` composes the viewport in
+//! one for thin or distant ones (see [`super::level_of_detail`]); and in the same pass, depth-tested
+//! with them, the model's bone meshes ([`super::bone_meshes`]): one vertex buffer per model,
+//! uploaded when the model changes, each vertex moved by its body's pose from a uniform table
+//! written each frame, lit as the capsules are in the bone colour. `paint` composes the viewport in
 //! egui's render pass, one fragment per pixel: the sky gradient, the floor with its grid and soft
 //! shadow (where the pixel's ray meets y = 0), and the capsules' image over both.
 //!
@@ -19,7 +22,8 @@ use eframe::egui_wgpu::{self, CallbackResources, CallbackTrait, ScreenDescriptor
 use eframe::wgpu;
 use eframe::wgpu::util::DeviceExt;
 
-use super::scene::Instance;
+use super::bone_meshes::{BoneMeshes, BoneVertex, MAX_MESH_BODIES};
+use super::scene::{BonePose, Instance};
 
 /// Depth format of the offscreen pass.
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
@@ -62,6 +66,8 @@ pub struct Uniforms {
     pub floor_color: [f32; 4],
     /// Grid line colour (linear RGB, strength).
     pub grid_color: [f32; 4],
+    /// The bone meshes' colour (linear RGB, unused).
+    pub bone_color: [f32; 4],
 }
 
 const SCENE_SHADER: &str = r#"
@@ -76,6 +82,7 @@ struct Uniforms {
     sky_bottom: vec4<f32>,
     floor_color: vec4<f32>,
     grid_color: vec4<f32>,
+    bone_color: vec4<f32>,
 };
 @group(0) @binding(0) var<uniform> u: Uniforms;
 
@@ -116,6 +123,34 @@ fn vs_mesh(v: MeshIn) -> MeshOut {
     out.world = world;
     out.normal = n;
     out.color = v.color;
+    return out;
+}
+
+// A body's pose: the rows of its 3×4 body-to-world matrix.
+struct BonePose {
+    x: vec4<f32>,
+    y: vec4<f32>,
+    z: vec4<f32>,
+};
+@group(1) @binding(0) var<uniform> poses: array<BonePose, MAX_MESH_BODIES>;
+
+struct BoneIn {
+    @location(0) position: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) body: u32,
+};
+
+@vertex
+fn vs_bone(v: BoneIn) -> MeshOut {
+    let m = poses[min(v.body, MAX_MESH_BODIES - 1u)];
+    let p = vec4<f32>(v.position, 1.0);
+    let d = vec4<f32>(v.normal, 0.0);
+    let world = vec3<f32>(dot(m.x, p), dot(m.y, p), dot(m.z, p));
+    var out: MeshOut;
+    out.clip = u.view_proj * vec4<f32>(world, 1.0);
+    out.world = world;
+    out.normal = vec3<f32>(dot(m.x, d), dot(m.y, d), dot(m.z, d));
+    out.color = vec4<f32>(u.bone_color.rgb, 0.0);
     return out;
 }
 
@@ -222,7 +257,16 @@ fn fs_compose(i: ComposeOut) -> @location(0) vec4<f32> {
 /// The scene shader for a compose target that stores what it is given (`encode`: not an sRGB
 /// format, so the shader encodes) or encodes itself.
 fn scene_shader(encode: bool) -> String {
-    format!("const ENCODE: bool = {encode};\n{SCENE_SHADER}")
+    format!("const ENCODE: bool = {encode};\nconst MAX_MESH_BODIES: u32 = {MAX_MESH_BODIES}u;\n{SCENE_SHADER}")
+}
+
+/// A model's bone meshes on the GPU.
+struct BoneGeometry {
+    /// The [`BoneMeshes::id`] uploaded.
+    id: u64,
+    vertices: wgpu::Buffer,
+    indices: wgpu::Buffer,
+    index_count: u32,
 }
 
 /// The render targets of one viewport size.
@@ -253,6 +297,11 @@ pub struct ViewportResources {
     instance_capacity: usize,
     uniforms: wgpu::Buffer,
     uniform_bind_group: wgpu::BindGroup,
+    bone_pipeline: wgpu::RenderPipeline,
+    /// The bodies' poses, [`MAX_MESH_BODIES`] of them, and their bind group.
+    bone_poses: wgpu::Buffer,
+    bone_bind_group: wgpu::BindGroup,
+    bone_geometry: Option<BoneGeometry>,
     sample_count: u32,
     /// The offscreen image's size relative to the viewport's (see [`install`]).
     resolution_scale: f32,
@@ -335,6 +384,38 @@ impl ViewportResources {
             bind_group_layouts: &[Some(&uniform_layout)],
             immediate_size: 0,
         });
+        let bone_pose_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("sinew bone poses"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            }],
+        });
+        let bone_poses = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("sinew bone poses"),
+            size: (MAX_MESH_BODIES * std::mem::size_of::<BonePose>()) as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let bone_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("sinew bone poses"),
+            layout: &bone_pose_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: bone_poses.as_entire_binding(),
+            }],
+        });
+        let bone_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("sinew bone meshes"),
+            bind_group_layouts: &[Some(&uniform_layout), Some(&bone_pose_layout)],
+            immediate_size: 0,
+        });
         let multisample = wgpu::MultisampleState {
             count: sample_count,
             mask: !0,
@@ -367,6 +448,7 @@ impl ViewportResources {
             write_mask: wgpu::ColorWrites::ALL,
         })];
         let pipeline = |label: &str,
+                        layout: &wgpu::PipelineLayout,
                         vs: &str,
                         fs: &str,
                         buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
@@ -375,7 +457,7 @@ impl ViewportResources {
                         depth_stencil: Option<wgpu::DepthStencilState>| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(label),
-                layout: Some(&scene_layout),
+                layout: Some(layout),
                 vertex: wgpu::VertexState {
                     module: &scene_module,
                     entry_point: Some(vs),
@@ -402,9 +484,26 @@ impl ViewportResources {
         };
         let mesh_pipeline = pipeline(
             "sinew capsules",
+            &scene_layout,
             "vs_mesh",
             "fs_mesh",
             &vertex_layouts,
+            &opaque,
+            Some(wgpu::Face::Back),
+            depth(true, wgpu::CompareFunction::Less),
+        );
+        let bone_vertex_layout = [Some(wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<BoneVertex>() as u64,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Uint32],
+        })];
+        // The meshes face outward (`bone_meshes` turns any that do not): back faces culled.
+        let bone_pipeline = pipeline(
+            "sinew bone meshes",
+            &bone_layout,
+            "vs_bone",
+            "fs_mesh",
+            &bone_vertex_layout,
             &opaque,
             Some(wgpu::Face::Back),
             depth(true, wgpu::CompareFunction::Less),
@@ -499,9 +598,31 @@ impl ViewportResources {
             instance_capacity,
             uniforms,
             uniform_bind_group,
+            bone_pipeline,
+            bone_poses,
+            bone_bind_group,
+            bone_geometry: None,
             sample_count,
             resolution_scale: 1.0,
             targets: None,
+        }
+    }
+
+    /// A model's bone meshes in GPU buffers (once per model).
+    fn upload_bones(device: &wgpu::Device, meshes: &BoneMeshes) -> BoneGeometry {
+        BoneGeometry {
+            id: meshes.id,
+            vertices: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("sinew bone mesh vertices"),
+                contents: bytemuck::cast_slice(&meshes.vertices),
+                usage: wgpu::BufferUsages::VERTEX,
+            }),
+            indices: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("sinew bone mesh indices"),
+                contents: bytemuck::cast_slice(&meshes.indices),
+                usage: wgpu::BufferUsages::INDEX,
+            }),
+            index_count: meshes.indices.len() as u32,
         }
     }
 
@@ -601,6 +722,16 @@ impl ViewportResources {
         if !frame.instances.is_empty() {
             queue.write_buffer(&self.instances, 0, bytemuck::cast_slice(&frame.instances));
         }
+        let bones = frame.bones.as_deref().filter(|b| !b.indices.is_empty());
+        if let Some(meshes) = bones {
+            if self.bone_geometry.as_ref().is_none_or(|g| g.id != meshes.id) {
+                self.bone_geometry = Some(Self::upload_bones(device, meshes));
+            }
+            let poses = &frame.bone_poses[..frame.bone_poses.len().min(MAX_MESH_BODIES)];
+            if !poses.is_empty() {
+                queue.write_buffer(&self.bone_poses, 0, bytemuck::cast_slice(poses));
+            }
+        }
         let Some(targets) = &self.targets else { return };
         let (view, resolve_target) = match &targets.color {
             Some(msaa) => (msaa, Some(&targets.resolved)),
@@ -629,6 +760,14 @@ impl ViewportResources {
             occlusion_query_set: None,
             multiview_mask: None,
         });
+        if let (Some(_), Some(geometry)) = (bones, &self.bone_geometry) {
+            pass.set_bind_group(0, &self.uniform_bind_group, &[]);
+            pass.set_bind_group(1, &self.bone_bind_group, &[]);
+            pass.set_pipeline(&self.bone_pipeline);
+            pass.set_vertex_buffer(0, geometry.vertices.slice(..));
+            pass.set_index_buffer(geometry.indices.slice(..), wgpu::IndexFormat::Uint32);
+            pass.draw_indexed(0..geometry.index_count, 0, 0..1);
+        }
         if !frame.instances.is_empty() {
             pass.set_bind_group(0, &self.uniform_bind_group, &[]);
             pass.set_pipeline(&self.mesh_pipeline);
@@ -689,6 +828,10 @@ pub struct ViewportCallback {
     pub instances: Vec<Instance>,
     /// How many of `instances` take the fine mesh.
     pub fine: usize,
+    /// The model's bone meshes (None: none drawn).
+    pub bones: Option<std::sync::Arc<BoneMeshes>>,
+    /// Every body's pose, for the bone meshes.
+    pub bone_poses: Vec<BonePose>,
     /// The shader constants.
     pub uniforms: Uniforms,
     /// The viewport size in physical pixels.

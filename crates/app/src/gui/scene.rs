@@ -1,5 +1,7 @@
-//! What the viewport draws, built from the model's pose: bones as capsules between joint centres
-//! (thin ivory bones where muscles attach, segments of the body's volume in slate elsewhere),
+//! What the viewport draws, built from the model's pose: bones as the model's own meshes where
+//! it has them (the poses of their bodies; [`super::bone_meshes`]), else as capsules between
+//! joint centres (thin ivory bones where muscles attach, segments of the body's volume in slate
+//! elsewhere),
 //! muscles as generalized cylinders along their path points (a chain of tapered capsules whose
 //! radius comes from the PCSA, coloured by f/f^max on viridis, a red rim at f^max), the centre of
 //! mass with its projection on the floor, the ZMP and the support polygon. Physics in f64; the
@@ -48,6 +50,18 @@ impl Instance {
     }
 }
 
+/// A body's pose for the renderer: the rows of its 3×4 body-to-world matrix.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct BonePose {
+    /// Row x: the x components of the body's axes, then of its origin.
+    pub x: [f32; 4],
+    /// Row y.
+    pub y: [f32; 4],
+    /// Row z.
+    pub z: [f32; 4],
+}
+
 /// What to draw.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct SceneOptions {
@@ -55,6 +69,8 @@ pub struct SceneOptions {
     pub muscles: bool,
     /// Bones and segments.
     pub bones: bool,
+    /// Bones from the model's meshes where it has them (else all as capsules).
+    pub bone_meshes: bool,
     /// COM, ZMP and support polygon.
     pub markers: bool,
     /// τ_ext at the joints as arrows.
@@ -66,6 +82,7 @@ impl Default for SceneOptions {
         Self {
             muscles: true,
             bones: true,
+            bone_meshes: true,
             markers: true,
             torques: true,
         }
@@ -73,7 +90,8 @@ impl Default for SceneOptions {
 }
 
 /// Colours (sRGB; converted to linear when drawn).
-const BONE: [f32; 3] = [0.90, 0.87, 0.80];
+/// Bones (capsules and meshes).
+pub const BONE: [f32; 3] = [0.90, 0.87, 0.80];
 const JOINT: [f32; 3] = [0.78, 0.75, 0.69];
 const SEGMENT: [f32; 3] = [0.66, 0.69, 0.74];
 const REMOVED_MUSCLE: [f32; 3] = [0.45, 0.45, 0.48];
@@ -119,8 +137,13 @@ struct SoleShape {
 /// The instances of one frame, with the quantities the panels show.
 #[derive(Clone, Debug, Default)]
 pub struct Scene {
-    /// Everything drawn as capsules.
+    /// Every capsule: the first [`Scene::pick_only`] are the bones of bodies drawn by their
+    /// meshes, kept for picking and not drawn; the rest are drawn.
     pub instances: Vec<Instance>,
+    /// How many of `instances`, from the start, are for picking only.
+    pub pick_only: usize,
+    /// Every body's pose (when bones are shown by meshes; else empty).
+    pub bone_poses: Vec<BonePose>,
     /// What each instance shows (same length and order as `instances`).
     pub labels: Vec<Pick>,
     /// The centre of mass (m).
@@ -142,6 +165,8 @@ pub struct SceneBuilder {
     geometry: MuscleGeometry,
     points: Vec<DVec3>,
     hull: Vec<(f64, f64)>,
+    /// Per body: drawn by its meshes (see [`SceneBuilder::set_meshed_bodies`]).
+    meshed: Vec<bool>,
     scene: Scene,
 }
 
@@ -277,8 +302,16 @@ impl SceneBuilder {
             geometry: MuscleGeometry::new(model, &body.plan),
             points: Vec::with_capacity(16),
             hull: Vec::with_capacity(16),
+            meshed: Vec::new(),
             scene: Scene::default(),
         }
+    }
+
+    /// Marks the bodies that the renderer draws from meshes (`meshed[b]`): with
+    /// [`SceneOptions::bone_meshes`] their bone capsules are kept for picking only.
+    pub fn set_meshed_bodies(&mut self, meshed: &[bool]) {
+        self.meshed.clear();
+        self.meshed.extend_from_slice(meshed);
     }
 
     /// The scene at coordinates `q` (every model coordinate), with the muscles coloured by
@@ -297,9 +330,33 @@ impl SceneBuilder {
         let scene = &mut self.scene;
         scene.instances.clear();
         scene.labels.clear();
+        scene.bone_poses.clear();
         scene.com = center_of_mass(model, kin);
+        let by_mesh = |b: usize| options.bones && options.bone_meshes && self.meshed.get(b).copied().unwrap_or(false);
+        if options.bones && options.bone_meshes && self.meshed.iter().any(|&m| m) {
+            scene.bone_poses.extend(kin.body_pose.iter().map(|x| {
+                let r = x.rotation.as_mat3();
+                let t = x.translation.as_vec3();
+                let pose = BonePose {
+                    x: [r.x_axis.x, r.y_axis.x, r.z_axis.x, t.x],
+                    y: [r.x_axis.y, r.y_axis.y, r.z_axis.y, t.y],
+                    z: [r.x_axis.z, r.y_axis.z, r.z_axis.z, t.z],
+                };
+                // A diverged pose collapses its body's meshes to nothing.
+                let finite = pose.x.iter().chain(&pose.y).chain(&pose.z).all(|v| v.is_finite());
+                if finite { pose } else { BonePose::default() }
+            }));
+        }
+        // The meshed bodies' capsules first: picked, not drawn.
+        let order = self
+            .segments
+            .iter()
+            .filter(|s| by_mesh(s.body))
+            .chain(self.segments.iter().filter(|s| !by_mesh(s.body)));
+        let mut pick_only = 0;
         if options.bones {
-            for s in &self.segments {
+            for s in order {
+                pick_only += usize::from(by_mesh(s.body));
                 let a = kin.point(s.from.0, s.from.1);
                 let b = kin.point(s.to.0, s.to.1);
                 scene
@@ -441,11 +498,13 @@ impl SceneBuilder {
         // Nothing that is not finite reaches the GPU (a diverged pose draws nothing of it).
         debug_assert_eq!(scene.instances.len(), scene.labels.len());
         let mut kept = 0;
+        scene.pick_only = 0;
         for i in 0..scene.instances.len() {
             if scene.instances[i].finite() {
                 scene.instances.swap(kept, i);
                 scene.labels.swap(kept, i);
                 kept += 1;
+                scene.pick_only += usize::from(i < pick_only);
             }
         }
         scene.instances.truncate(kept);
@@ -667,6 +726,7 @@ mod tests {
         let only = SceneOptions {
             muscles: false,
             bones: false,
+            bone_meshes: false,
             markers: false,
             torques,
         };
