@@ -262,18 +262,7 @@ impl ExternalLoads {
     ///
     /// See the module documentation; every error names the file and line.
     pub fn load(path: &Path, model: &Model) -> ModelResult<ExternalLoads> {
-        let source = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|e| ModelError::at(&source, None, format!("cannot read: {e}")))?;
-        let text = String::from_utf8(bytes).map_err(|e| {
-            ModelError::at(
-                &source,
-                None,
-                format!(
-                    "not UTF-8 text (byte {}): is this an ExternalLoads .xml?",
-                    e.utf8_error().valid_up_to()
-                ),
-            )
-        })?;
+        let (text, source) = crate::text_file::read_text(path, "an ExternalLoads .xml")?;
         let dir = match path.parent() {
             Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
             _ => PathBuf::from("."),

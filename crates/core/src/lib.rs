@@ -22,6 +22,7 @@ pub mod skeleton_animation;
 pub mod skeleton_map;
 pub mod spline;
 pub mod storage;
+pub mod text_file;
 pub mod transform;
 pub mod vtp;
 

@@ -27,18 +27,7 @@ use crate::transform::Transform;
 
 /// Reads an `.osim` file.
 pub fn load_osim(path: &Path) -> ModelResult<Model> {
-    let source = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| ModelError::at(&source, None, format!("cannot read: {e}")))?;
-    let text = String::from_utf8(bytes).map_err(|e| {
-        ModelError::at(
-            &source,
-            None,
-            format!(
-                "not UTF-8 text (byte {}): is this an .osim file?",
-                e.utf8_error().valid_up_to()
-            ),
-        )
-    })?;
+    let (text, source) = crate::text_file::read_text(path, "an .osim file")?;
     parse_osim(&text, &source)
 }
 

@@ -49,18 +49,7 @@ impl TriangleMesh {
 
 /// Reads a `.vtp` file; errors name it by its file name.
 pub fn load_vtp(path: &Path) -> ModelResult<TriangleMesh> {
-    let source = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| ModelError::at(&source, None, format!("cannot read: {e}")))?;
-    let text = String::from_utf8(bytes).map_err(|e| {
-        ModelError::at(
-            &source,
-            None,
-            format!(
-                "not UTF-8 text (byte {}): is this a .vtp file?",
-                e.utf8_error().valid_up_to()
-            ),
-        )
-    })?;
+    let (text, source) = crate::text_file::read_text(path, "a .vtp file")?;
     parse_vtp(&text, &source)
 }
 

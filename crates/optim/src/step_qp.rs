@@ -817,13 +817,10 @@ mod tests {
         0.5 * d.dot(&(h * &d)) + c.iter().zip(&sol.d).map(|(a, b)| a * b).sum::<f64>() + w * sol.t
     }
 
-    #[test]
-    fn a_preparation_reused_for_other_right_hand_sides_gives_bitwise_the_fresh_solution() {
-        // As the second-order correction reuses its step QP's preparation: the first right-hand
-        // sides leave rows out of reach (untransformed), the second bring them in; the reused
-        // preparation must give bitwise the fresh QP's step, t and multipliers, by both methods.
-        let n = 12;
-        let mut rng = crate::test_rng::Rng(0x9e37_79b9_7f4a_7c15);
+    /// A dense quasi-Newton H on `n` variables (six damped BFGS updates from I), 30 rows of
+    /// which the last ten are a rank-2 group, and a linear term, all from `seed`.
+    fn random_qp(n: usize, seed: u64) -> (BlockBfgs, Vec<Vec<f64>>, Vec<f64>) {
+        let mut rng = crate::test_rng::Rng(seed);
         let mut uniform = move || rng.symmetric();
         let mut h = BlockBfgs::new(n, None);
         for _ in 0..6 {
@@ -838,6 +835,16 @@ mod tests {
             rows.push(a.iter().zip(&b).map(|(x, y)| ca * x + cb * y).collect());
         }
         let linear: Vec<f64> = (0..n).map(|_| 3.0 * uniform()).collect();
+        (h, rows, linear)
+    }
+
+    #[test]
+    fn a_preparation_reused_for_other_right_hand_sides_gives_bitwise_the_fresh_solution() {
+        // As the second-order correction reuses its step QP's preparation: the first right-hand
+        // sides leave rows out of reach (untransformed), the second bring them in; the reused
+        // preparation must give bitwise the fresh QP's step, t and multipliers, by both methods.
+        let n = 12;
+        let (h, rows, linear) = random_qp(n, 0x9e37_79b9_7f4a_7c15);
         let x = vec![0.0; n];
         let (mut lower, upper) = (vec![-5.0; n], vec![5.0; n]);
         lower[3] = -0.05;
@@ -898,21 +905,7 @@ mod tests {
         // are a rank-2 group; the rows met (t = 0) and, with tighter right-hand sides, not
         // (t > 0).
         let n = 12;
-        let mut rng = crate::test_rng::Rng(0x2545_f491_4f6c_dd1d);
-        let mut uniform = move || rng.symmetric();
-        let mut h = BlockBfgs::new(n, None);
-        for _ in 0..6 {
-            let s: Vec<f64> = (0..n).map(|_| uniform()).collect();
-            let y: Vec<f64> = s.iter().map(|v| 2.0 * v + 0.5 * uniform()).collect();
-            h.update(&s, &y);
-        }
-        let (a, b): (Vec<f64>, Vec<f64>) = (0..n).map(|_| (uniform(), uniform())).unzip();
-        let mut rows: Vec<Vec<f64>> = (0..20).map(|_| (0..n).map(|_| uniform()).collect()).collect();
-        for _ in 0..10 {
-            let (ca, cb) = (uniform(), uniform());
-            rows.push(a.iter().zip(&b).map(|(x, y)| ca * x + cb * y).collect());
-        }
-        let linear: Vec<f64> = (0..n).map(|_| 3.0 * uniform()).collect();
+        let (h, rows, linear) = random_qp(n, 0x2545_f491_4f6c_dd1d);
         let x = vec![0.0; n];
         let (mut lower, upper) = (vec![-5.0; n], vec![5.0; n]);
         lower[3] = -0.05;
