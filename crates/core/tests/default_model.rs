@@ -581,19 +581,10 @@ fn shipped_asset_is_up_to_date() {
     assert!(
         fresh.to_json_string() == DEFAULT_MODEL_JSON,
         "assets/models/sinew_default.json is stale: run \
-         `cargo test -p sinew-core --test default_model -- --ignored regenerate`"
+         `cargo run --release -p sinew-app -- model convert tests/data/opensim/gait2392_thelen2003muscle.osim \
+         --paper-body --out assets/models/sinew_default.json` (the README's command)"
     );
     assert_same_model(&default_model(), &fresh);
-}
-
-/// Rewrites the shipped asset with the converter's output (byte for byte what
-/// `sinew model convert --paper-body` writes), the command the staleness message names.
-#[test]
-#[ignore = "writes assets/models/sinew_default.json"]
-fn regenerate() {
-    let (_, fresh) = paper();
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/models/sinew_default.json");
-    std::fs::write(&path, fresh.to_json_string()).expect("the asset is writable");
 }
 
 #[test]
