@@ -772,6 +772,16 @@ impl SinewApp {
 
         ui.add_space(10.0);
         ui.heading("At the playhead");
+        // Said whether or not the tired body's force pass has arrived yet (switching bodies
+        // restarts it, and the forces below wait for it).
+        if let Some((r, lowest)) = self.colour_body {
+            ui.label(
+                RichText::new(format!(
+                    "colours and K: the body of fatigue repetition {r} (lowest f^N {lowest:.4}); an edit or a new solve goes back to the fresh body"
+                ))
+                .color(Color32::from_rgb(240, 180, 90)),
+            );
+        }
         if let Some(forces) = &self.forces {
             let mut at = ForcesAt::default();
             forces.at(self.time, &mut at);
@@ -782,14 +792,6 @@ impl SinewApp {
                 ui.label(format!("sample {} of {n}: K =", at.sample + 1));
                 ui.label(RichText::new(format!("{k:.3e} N²·m²")).color(color).monospace());
             });
-            if let Some((r, lowest)) = self.colour_body {
-                ui.label(
-                    RichText::new(format!(
-                        "colours and K: the body of fatigue repetition {r} (lowest f^N {lowest:.4}); an edit or a new solve goes back to the fresh body"
-                    ))
-                    .color(Color32::from_rgb(240, 180, 90)),
-                );
-            }
             let stale = forces.version != self.version;
             if stale {
                 ui.label(RichText::new("(colours of an earlier iterate; updating)").weak());

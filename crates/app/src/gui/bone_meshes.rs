@@ -12,9 +12,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, OnceLock};
 
 use bytemuck::{Pod, Zeroable};
-use glam::Vec3;
+use glam::DVec3;
 use sinew_core::Model;
-use sinew_core::vtp::{TriangleMesh, load_vtp, parse_vtp};
+use sinew_core::vtp::{TriangleMesh, area_weighted_normals, load_vtp, parse_vtp};
 
 use super::embedded_geometry::{embedded_mesh, embedded_mesh_names};
 use super::mesh_decimation::cluster_vertices;
@@ -22,10 +22,10 @@ use super::mesh_decimation::cluster_vertices;
 /// Bodies beyond this many (the renderer's table of poses) keep their capsules.
 pub const MAX_MESH_BODIES: usize = 256;
 /// The grid cell of the vertex clustering (m): gait2392's 19 meshes go from 37 463 triangles to
-/// 15 068 (4 mm: 30 471, 8 mm: 19 029, 12 mm: 11 999), the spine 10 738 → 4 266, the skull
-/// 6 617 → 2 019, the femur 908 → 662; the long bones keep their outline, vertebrae, ribs and
+/// 15 110 (about 30 500 with 4 mm cells, 19 000 with 8 mm, 12 000 with 12 mm), the spine
+/// 10 738 → about 4 300, the skull 6 617 → about 2 000, the femur 908 → about 660; the long bones keep their outline, vertebrae, ribs and
 /// toes are simplified but recognisable at the viewport's usual zoom.
-pub const CLUSTER_CELL: f32 = 0.010;
+pub const CLUSTER_CELL: f64 = 0.010;
 
 /// One vertex: position and unit normal in its body's frame (m), and the body's index.
 #[repr(C)]
@@ -90,8 +90,8 @@ fn find_mesh(file: &str, model_dir: Option<&Path>) -> MeshResult {
 }
 
 /// `+1` when the closed mesh's triangles face outward (positive signed volume), else `-1`.
-fn orientation(positions: &[Vec3], triangles: &[[u32; 3]]) -> f32 {
-    let volume: f32 = triangles
+fn orientation(positions: &[DVec3], triangles: &[[u32; 3]]) -> f64 {
+    let volume: f64 = triangles
         .iter()
         .map(|t| {
             let [a, b, c] = t.map(|i| positions[i as usize]);
@@ -126,7 +126,7 @@ impl BoneMeshes {
             out.meshed[b] = true;
             for (placement, mesh) in parts {
                 out.source_triangles += mesh.triangles.len();
-                let placed: Vec<Vec3> = mesh.positions.iter().map(|p| placement.place(*p).as_vec3()).collect();
+                let placed: Vec<DVec3> = mesh.positions.iter().map(|p| placement.place(*p)).collect();
                 let (positions, mut triangles) = cluster_vertices(&placed, &mesh.triangles, CLUSTER_CELL);
                 // A mirroring scale, or a file wound inside out: face outward.
                 if orientation(&positions, &triangles) < 0.0 {
@@ -134,12 +134,12 @@ impl BoneMeshes {
                         t.swap(1, 2);
                     }
                 }
-                let normals = vertex_normals(&positions, &triangles);
+                let normals = area_weighted_normals(&positions, &triangles);
                 let base = out.vertices.len() as u32;
                 out.vertices
                     .extend(positions.iter().zip(&normals).map(|(p, n)| BoneVertex {
-                        position: p.to_array(),
-                        normal: n.to_array(),
+                        position: p.as_vec3().to_array(),
+                        normal: n.as_vec3().to_array(),
                         body: b as u32,
                     }));
                 out.indices.extend(triangles.iter().flat_map(|t| t.map(|i| base + i)));
@@ -165,19 +165,6 @@ impl BoneMeshes {
     pub fn triangles(&self) -> usize {
         self.indices.len() / 3
     }
-}
-
-/// Area-weighted unit vertex normals (the clustered mesh's own).
-fn vertex_normals(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> {
-    let mut normals = vec![Vec3::ZERO; positions.len()];
-    for t in triangles {
-        let [a, b, c] = t.map(|i| positions[i as usize]);
-        let n = (b - a).cross(c - a);
-        for &i in t {
-            normals[i as usize] += n;
-        }
-    }
-    normals.iter().map(|n| n.normalize_or_zero()).collect()
 }
 
 #[cfg(test)]
@@ -248,8 +235,7 @@ mod tests {
     fn shipped_meshes_face_outward() {
         for name in embedded_mesh_names() {
             let mesh = embedded_parsed(name).unwrap().unwrap();
-            let p: Vec<Vec3> = mesh.positions.iter().map(|v| v.as_vec3()).collect();
-            assert_eq!(orientation(&p, &mesh.triangles), 1.0, "{name}");
+            assert_eq!(orientation(&mesh.positions, &mesh.triangles), 1.0, "{name}");
         }
     }
 }

@@ -6,11 +6,11 @@
 
 use std::collections::HashMap;
 
-use glam::Vec3;
+use glam::DVec3;
 
 /// Clusters `positions` on a grid of `cell` (same units; `cell <= 0` keeps everything) and
 /// returns the new positions and triangles (orientation kept).
-pub fn cluster_vertices(positions: &[Vec3], triangles: &[[u32; 3]], cell: f32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+pub fn cluster_vertices(positions: &[DVec3], triangles: &[[u32; 3]], cell: f64) -> (Vec<DVec3>, Vec<[u32; 3]>) {
     if cell.is_nan() || cell <= 0.0 {
         let kept = triangles
             .iter()
@@ -20,14 +20,14 @@ pub fn cluster_vertices(positions: &[Vec3], triangles: &[[u32; 3]], cell: f32) -
         return (positions.to_vec(), kept);
     }
     let mut cluster_of_cell: HashMap<[i32; 3], u32> = HashMap::new();
-    let mut sums: Vec<(Vec3, u32)> = Vec::new();
+    let mut sums: Vec<(DVec3, u32)> = Vec::new();
     let cluster: Vec<u32> = positions
         .iter()
         .map(|p| {
             // Saturating casts: a stray far point lands in an edge cell, it does not panic.
             let key = (*p / cell).floor().to_array().map(|c| c as i32);
             let id = *cluster_of_cell.entry(key).or_insert_with(|| {
-                sums.push((Vec3::ZERO, 0));
+                sums.push((DVec3::ZERO, 0));
                 (sums.len() - 1) as u32
             });
             let s = &mut sums[id as usize];
@@ -36,18 +36,13 @@ pub fn cluster_vertices(positions: &[Vec3], triangles: &[[u32; 3]], cell: f32) -
             id
         })
         .collect();
-    let new_positions = sums.iter().map(|(sum, n)| *sum / (*n).max(1) as f32).collect();
+    let new_positions = sums.iter().map(|(sum, n)| *sum / f64::from((*n).max(1))).collect();
     let mut seen = std::collections::HashSet::new();
     let mut new_triangles = Vec::new();
     for t in triangles {
-        let Some(mapped) = t
-            .iter()
-            .map(|&i| cluster.get(i as usize).copied())
-            .collect::<Option<Vec<u32>>>()
-        else {
+        let [Some(a), Some(b), Some(c)] = t.map(|i| cluster.get(i as usize).copied()) else {
             continue;
         };
-        let [a, b, c] = [mapped[0], mapped[1], mapped[2]];
         if a == b || b == c || a == c {
             continue;
         }
@@ -71,11 +66,15 @@ mod tests {
     use super::*;
 
     /// A grid of `n`×`n` quads on the unit square, two triangles each.
-    fn sheet(n: u32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+    fn sheet(n: u32) -> (Vec<DVec3>, Vec<[u32; 3]>) {
         let mut p = Vec::new();
         for j in 0..=n {
             for i in 0..=n {
-                p.push(Vec3::new(i as f32 / n as f32, j as f32 / n as f32, 0.0));
+                p.push(DVec3::new(
+                    f64::from(i) / f64::from(n),
+                    f64::from(j) / f64::from(n),
+                    0.0,
+                ));
             }
         }
         let mut t = Vec::new();
@@ -101,7 +100,7 @@ mod tests {
             assert!((b - a).cross(c - a).z > 0.0, "orientation kept");
         }
         // Corners stay within a cell of where they were.
-        let lo = q.iter().fold(Vec3::splat(f32::MAX), |m, v| m.min(*v));
+        let lo = q.iter().fold(DVec3::splat(f64::MAX), |m, v| m.min(*v));
         assert!(lo.x < 0.1 && lo.y < 0.1);
     }
 

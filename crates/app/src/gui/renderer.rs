@@ -344,6 +344,44 @@ fn capsule_mesh(detail: MeshDetail) -> (Vec<[f32; 4]>, Vec<u32>) {
     (vertices, indices)
 }
 
+/// One uniform buffer of `size` bytes, writable from the CPU, with its bind group (binding 0,
+/// seen by the `visibility` stages) and that group's layout.
+fn uniform_binding(
+    device: &wgpu::Device,
+    label: &str,
+    visibility: wgpu::ShaderStages,
+    size: usize,
+) -> (wgpu::BindGroupLayout, wgpu::Buffer, wgpu::BindGroup) {
+    let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some(label),
+        entries: &[wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        }],
+    });
+    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: size as u64,
+        usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some(label),
+        layout: &layout,
+        entries: &[wgpu::BindGroupEntry {
+            binding: 0,
+            resource: buffer.as_entire_binding(),
+        }],
+    });
+    (layout, buffer, group)
+}
+
 impl ViewportResources {
     /// Creates the pipelines and buffers for drawing into egui's `target_format` pass, with
     /// `sample_count`-fold multisampling offscreen (1 or 4).
@@ -352,65 +390,23 @@ impl ViewportResources {
             label: Some("sinew scene shader"),
             source: wgpu::ShaderSource::Wgsl(scene_shader(!target_format.is_srgb()).into()),
         });
-        let uniform_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("sinew uniforms"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            }],
-        });
-        let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("sinew uniforms"),
-            size: std::mem::size_of::<Uniforms>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let uniform_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("sinew uniforms"),
-            layout: &uniform_layout,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: uniforms.as_entire_binding(),
-            }],
-        });
+        let (uniform_layout, uniforms, uniform_bind_group) = uniform_binding(
+            device,
+            "sinew uniforms",
+            wgpu::ShaderStages::VERTEX_FRAGMENT,
+            std::mem::size_of::<Uniforms>(),
+        );
         let scene_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("sinew scene"),
             bind_group_layouts: &[Some(&uniform_layout)],
             immediate_size: 0,
         });
-        let bone_pose_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("sinew bone poses"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            }],
-        });
-        let bone_poses = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("sinew bone poses"),
-            size: (MAX_MESH_BODIES * std::mem::size_of::<BonePose>()) as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let bone_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("sinew bone poses"),
-            layout: &bone_pose_layout,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: bone_poses.as_entire_binding(),
-            }],
-        });
+        let (bone_pose_layout, bone_poses, bone_bind_group) = uniform_binding(
+            device,
+            "sinew bone poses",
+            wgpu::ShaderStages::VERTEX,
+            MAX_MESH_BODIES * std::mem::size_of::<BonePose>(),
+        );
         let bone_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("sinew bone meshes"),
             bind_group_layouts: &[Some(&uniform_layout), Some(&bone_pose_layout)],
