@@ -509,8 +509,9 @@ fn an_edit_during_a_repair_restarts_it_from_the_edited_motion() {
         "no iterate"
     );
     // Edit while it runs: the repair stops, its motion so far is one undo step, and a new repair
-    // starts from the edited, refitted motion.
-    let t_f = harness.state().app().motion().t_f;
+    // starts from the edited, refitted motion (at the t_f the repair had reached when the edit
+    // was taken: iterates keep arriving until then, so it is read back from the new start, and
+    // checked below against the interrupted repair's undo step).
     harness
         .get_by_role_and_label(egui::accesskit::Role::Slider, "hip_flexion_r")
         .set_value_accesskit(40.0);
@@ -522,8 +523,9 @@ fn an_edit_during_a_repair_restarts_it_from_the_edited_motion() {
         (kfs[1].pose[app.project().dofs.iter().position(|n| n == "hip_flexion_r").unwrap()] - 40f64.to_radians()).abs()
             < 1e-12
     );
-    let edited = refit(kfs, 6, t_f, app.editor().at_rest()).unwrap();
     let start = app.editor().repair_start().expect("a repair runs");
+    let t_f = start.motion.t_f;
+    let edited = refit(kfs, 6, t_f, app.editor().at_rest()).unwrap();
     assert_eq!(start.motion, edited, "the new repair starts from the edited motion");
     assert_eq!(start.keyframes, kfs);
     assert_eq!(
@@ -540,10 +542,17 @@ fn an_edit_during_a_repair_restarts_it_from_the_edited_motion() {
         .editor_mut()
         .set_repair_while_editing(false);
     let mut undone = Vec::new();
-    for _ in 0..3 {
+    for i in 0..3 {
         harness.get_by_label("Undo").click();
         harness.run_steps(2);
         assert!(!harness.state().app().repairing(), "undo stops the repair");
+        if i == 0 {
+            assert_eq!(
+                harness.state().app().motion().t_f,
+                t_f,
+                "the edit was made on the interrupted repair's motion, whose t_f the new repair started from"
+            );
+        }
         undone.push(harness.state().app().status().0.to_string());
         if snapshot(harness.state().app()) == after_add {
             break;
