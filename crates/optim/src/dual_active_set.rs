@@ -8,9 +8,8 @@
 //! e = −c and adds, one at a time, the most violated constraint, dropping those whose
 //! multiplier would turn negative; every iterate is dual feasible, so it ends, after finitely
 //! many steps in exact arithmetic, at the solution or with the proof that the rows cannot be met.
-//! The active normals are kept as N_A = J₁R with J = [J₁ J₂] orthogonal (J starts as the
-//! identity, since the Hessian is), updated by Givens rotations when a constraint is added or
-//! dropped.
+//! The box sides it handles by fixing their coordinates: only the active rows are factored,
+//! on the free coordinates (see `solve_inline`).
 //!
 //! Where an interior-point method factors a KKT system of every row at each of its ~20
 //! iterations, this one works on the rows that end up active, and the step QPs of the kick's
@@ -18,6 +17,8 @@
 //! normals, never storing them.
 
 use nalgebra::{DMatrix, DVector};
+
+use crate::active_rows::ActiveRows;
 
 /// Why the method stopped without a solution.
 #[derive(Clone, Debug, PartialEq)]
@@ -58,7 +59,7 @@ enum Constraint {
 
 /// Relative size below which a new normal's component outside the active normals' span counts
 /// as zero (the normal then depends on the active ones).
-const DEPENDENCE_TOLERANCE: f64 = 1e-10;
+pub(crate) const DEPENDENCE_TOLERANCE: f64 = 1e-10;
 
 /// A row counts as met when its violation, as a distance in e, is within this.
 const FEASIBILITY_TOLERANCE: f64 = 1e-11;
@@ -72,7 +73,7 @@ const FEASIBILITY_TOLERANCE: f64 = 1e-11;
 /// and the next scan waits until they are all met or added.
 ///
 /// On x86-64 CPUs with AVX2 the same code runs compiled for AVX2 (twice the vector width in the
-/// Givens rotations and the dot products that take most of its time); it does the same
+/// dot products and vector updates that take most of its time); it does the same
 /// operations in the same order, so the results are bitwise those of the portable build
 /// (tested).
 pub fn solve(normals: &DMatrix<f64>, rhs: &[f64], linear: &[f64], trust: f64, boxed: usize) -> Solved {
@@ -92,6 +93,18 @@ fn solve_avx2(normals: &DMatrix<f64>, rhs: &[f64], linear: &[f64], trust: f64, b
 }
 
 /// The method, inlined into [`solve`] and [`solve_avx2`] (with its helpers): one build each.
+///
+/// The active set is a set of box sides B and of dense rows A. A box side fixes its
+/// coordinate, so the active normals' span is that of the unit vectors of B plus that of the
+/// rows restricted to the free coordinates F (N_{F,A}); only the latter is factored
+/// ([`ActiveRows`]: N_{F,A} = QR, Q orthonormal and zero on B, with T = R⁻¹). For a
+/// constraint p with normal n_p: β = TQᵀn_{p,F} (the active rows' share of n_p),
+/// z = −(n_{p,F} − QQᵀn_{p,F}) (the step in e: zero on B, orthogonal to every active normal),
+/// and each active box side k's share σ_k(n_{p,k} − Σ_a β_a n_{a,k}). Each change of the
+/// active set costs O(n|A| + |A|²): the kick's step QPs end with ~156 box sides and ~6 rows
+/// active of 172 variables, where the factorization of all active normals this replaced (J, R
+/// of n × n, Givens-updated) cost O(n²) per change (on the kick's height optimization, 2.6 s
+/// of GI time in 400 step QPs, now 0.8 s).
 #[inline(always)]
 fn solve_inline(normals: &DMatrix<f64>, rhs: &[f64], linear: &[f64], trust: f64, boxed: usize) -> Solved {
     let n = normals.nrows();
@@ -105,18 +118,17 @@ fn solve_inline(normals: &DMatrix<f64>, rhs: &[f64], linear: &[f64], trust: f64,
     );
     let norms: Vec<f64> = (0..m).map(|i| normals.column(i).norm()).collect();
     let mut e = DVector::from_iterator(n, linear.iter().map(|v| -v));
-    // J (n × n, orthogonal) and R (q × q upper triangular, in the leading block of an n × n
-    // array), both column-major.
-    let mut j = vec![0.0; n * n];
-    for c in 0..n {
-        j[c * n + c] = 1.0;
-    }
-    let mut r = vec![0.0; n * n];
+    let mut factor = ActiveRows::new(n);
+    let mut coefficients = vec![0.0; n];
+    // 1 on the free coordinates, 0 on those an active box side fixes.
+    let mut free = vec![1.0; n];
     let mut active: Vec<Constraint> = Vec::new();
     let mut u: Vec<f64> = Vec::new();
-    let mut d = vec![0.0; n];
+    let mut np = vec![0.0; n];
     let mut z = vec![0.0; n];
-    let mut rv = vec![0.0; n];
+    let mut fitted = vec![0.0; n];
+    let mut beta = vec![0.0; n];
+    let mut rv: Vec<f64> = Vec::new();
     let mut row_values = DVector::<f64>::zeros(m);
     let mut is_active_row = vec![false; m];
     let mut is_active_box = vec![[false; 2]; n];
@@ -174,6 +186,10 @@ fn solve_inline(normals: &DMatrix<f64>, rhs: &[f64], linear: &[f64], trust: f64,
         let Some(p) = next else {
             break;
         };
+        let scale = match p {
+            Constraint::Row(i) => norms[i],
+            Constraint::Box(..) => 1.0,
+        };
         // Add p, dropping active constraints as their multipliers reach zero.
         let mut u_p = 0.0;
         loop {
@@ -181,52 +197,46 @@ fn solve_inline(normals: &DMatrix<f64>, rhs: &[f64], linear: &[f64], trust: f64,
             if iterations > limit {
                 return Err(DualActiveSetFailure::IterationLimit);
             }
-            let q = active.len();
-            // d = Jᵀn_p.
+            // n_p on the free coordinates (a side of a free coordinate's box, or a row).
             match p {
                 Constraint::Row(i) => {
-                    let normal = normals.column(i);
-                    let normal = normal.as_slice();
-                    for (c, dc) in d.iter_mut().enumerate() {
-                        *dc = dot(&j[c * n..(c + 1) * n], normal);
+                    for ((v, a), f) in np.iter_mut().zip(normals.column(i).as_slice()).zip(&free) {
+                        *v = a * f;
                     }
                 }
                 Constraint::Box(k, sign) => {
-                    for (c, dc) in d.iter_mut().enumerate() {
-                        *dc = sign * j[c * n + k];
+                    np.fill(0.0);
+                    np[k] = sign * free[k];
+                }
+            }
+            // z = −(n_{p,F} − N_{F,A}β), β the least-squares fit of n_{p,F} by N_{F,A}.
+            let q_rows = factor.len();
+            factor.fit(normals, &np, &mut z, &mut coefficients, &mut beta, &mut fitted);
+            for v in z.iter_mut() {
+                *v = -*v;
+            }
+            let z_norm_sq: f64 = z.iter().map(|v| v * v).sum();
+            let independent = z_norm_sq.sqrt() > DEPENDENCE_TOLERANCE * scale;
+            // Each active constraint's share r of n_p (its multiplier falls by t·r).
+            rv.clear();
+            for c in &active {
+                rv.push(match *c {
+                    Constraint::Row(i) => beta[factor.position(i)],
+                    Constraint::Box(k, sign) => {
+                        // (p is not a side of a fixed coordinate: n_p's entry is the row's.)
+                        let full = match p {
+                            Constraint::Row(i) => normals[(k, i)],
+                            Constraint::Box(..) => 0.0,
+                        };
+                        sign * (full - fitted[k])
                     }
-                }
+                });
             }
-            let scale = match p {
-                Constraint::Row(i) => norms[i],
-                Constraint::Box(..) => 1.0,
-            };
-            // z = −J₂d₂; r solves R r = d₁ (by columns of R).
-            z.fill(0.0);
-            for c in q..n {
-                let dc = d[c];
-                if dc != 0.0 {
-                    for (zk, jk) in z.iter_mut().zip(&j[c * n..(c + 1) * n]) {
-                        *zk -= dc * jk;
-                    }
-                }
-            }
-            rv[..q].copy_from_slice(&d[..q]);
-            for b in (0..q).rev() {
-                let column = &r[b * n..b * n + b + 1];
-                rv[b] /= column[b];
-                let v = rv[b];
-                for (ra, cb) in rv[..b].iter_mut().zip(column) {
-                    *ra -= v * cb;
-                }
-            }
-            let d2_norm_sq: f64 = d[q..].iter().map(|v| v * v).sum();
-            let independent = d2_norm_sq.sqrt() > DEPENDENCE_TOLERANCE * scale;
             // The partial step: the largest t that keeps the active multipliers ≥ 0.
             let mut partial: Option<(usize, f64)> = None;
-            for a in 0..q {
-                if rv[a] > 0.0 {
-                    let t = u[a] / rv[a];
+            for (a, &ra) in rv.iter().enumerate() {
+                if ra > 0.0 {
+                    let t = u[a] / ra;
                     if partial.is_none_or(|(_, tp)| t < tp) {
                         partial = Some((a, t));
                     }
@@ -234,7 +244,7 @@ fn solve_inline(normals: &DMatrix<f64>, rhs: &[f64], linear: &[f64], trust: f64,
             }
             let violation = constraint_value(p, normals, &e) - rhs_of(p, rhs, trust);
             // (Rounding may leave p met after a partial step: it joins with a zero step.)
-            let full = independent.then(|| violation.max(0.0) / d2_norm_sq);
+            let full = independent.then(|| violation.max(0.0) / z_norm_sq);
             let (t, drop) = match (full, partial) {
                 (None, None) => return Err(DualActiveSetFailure::Infeasible),
                 (None, Some((a, tp))) => (tp, Some(a)),
@@ -246,54 +256,49 @@ fn solve_inline(normals: &DMatrix<f64>, rhs: &[f64], linear: &[f64], trust: f64,
                     *ek += t * zk;
                 }
             }
-            for a in 0..q {
-                u[a] -= t * rv[a];
+            for (ua, ra) in u.iter_mut().zip(&rv) {
+                *ua -= t * ra;
             }
             u_p += t;
-            match drop {
+            let refactored = match drop {
                 None => {
-                    // p joins the active set: rotate d₂ onto its first entry.
-                    for c in (q + 1..n).rev() {
-                        let (x, y) = (d[c - 1], d[c]);
-                        if y == 0.0 {
-                            continue;
-                        }
-                        let h = x.hypot(y);
-                        d[c - 1] = h;
-                        d[c] = 0.0;
-                        rotate_columns(&mut j, n, c - 1, x / h, y / h);
-                    }
-                    r[q * n..q * n + q + 1].copy_from_slice(&d[..=q]);
                     active.push(p);
                     u.push(u_p);
                     mark(p, true, &mut is_active_row, &mut is_active_box);
-                    break;
+                    match p {
+                        Constraint::Row(i) => {
+                            // −z is n_p's part outside the span.
+                            let z_norm = z_norm_sq.sqrt();
+                            for v in z.iter_mut() {
+                                *v = -*v / z_norm;
+                            }
+                            factor.append(normals, &free, i, &z, &coefficients[..q_rows], z_norm)
+                        }
+                        Constraint::Box(k, _) => {
+                            free[k] = 0.0;
+                            factor.fix(normals, &free, k)
+                        }
+                    }
                 }
                 Some(a) => {
-                    mark(active[a], false, &mut is_active_row, &mut is_active_box);
-                    active.remove(a);
+                    let c = active.remove(a);
                     u.remove(a);
-                    // Remove R's column a and restore its triangle, rotating J's columns alike.
-                    r.copy_within((a + 1) * n..q * n, a * n);
-                    r[(q - 1) * n..q * n].fill(0.0);
-                    for k in a..q - 1 {
-                        let (x, y) = (r[k * n + k], r[k * n + k + 1]);
-                        let h = x.hypot(y);
-                        if h == 0.0 {
-                            continue;
+                    mark(c, false, &mut is_active_row, &mut is_active_box);
+                    match c {
+                        Constraint::Row(i) => factor.remove(normals, &free, i),
+                        Constraint::Box(k, _) => {
+                            free[k] = 1.0;
+                            factor.release(normals, &free, k)
                         }
-                        let (cs, sn) = (x / h, y / h);
-                        for col in k..q - 1 {
-                            let (v1, v2) = (r[col * n + k], r[col * n + k + 1]);
-                            r[col * n + k] = cs * v1 + sn * v2;
-                            r[col * n + k + 1] = -sn * v1 + cs * v2;
-                        }
-                        rotate_columns(&mut j, n, k, cs, sn);
-                    }
-                    for col in 0..q - 1 {
-                        r[col * n + q - 1] = 0.0;
                     }
                 }
+            };
+            if !refactored {
+                // The active rows lost their independence on the free coordinates to rounding.
+                return Err(DualActiveSetFailure::IterationLimit);
+            }
+            if drop.is_none() {
+                break;
             }
         }
     }
@@ -347,21 +352,9 @@ fn mark(c: Constraint, value: bool, rows: &mut [bool], boxes: &mut [[bool; 2]]) 
     }
 }
 
-/// Rotates the columns a and a + 1 of the column-major n × n matrix `j`:
-/// (J_a, J_{a+1}) ← (c·J_a + s·J_{a+1}, −s·J_a + c·J_{a+1}).
-#[inline(always)]
-fn rotate_columns(j: &mut [f64], n: usize, a: usize, c: f64, s: f64) {
-    let (left, right) = j[a * n..(a + 2) * n].split_at_mut(n);
-    for (v1, v2) in left.iter_mut().zip(right.iter_mut()) {
-        let (x, y) = (*v1, *v2);
-        *v1 = c * x + s * y;
-        *v2 = -s * x + c * y;
-    }
-}
-
 /// aᵀb with four partial sums (which the compiler can keep in vector registers).
 #[inline(always)]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     let mut acc = [0.0; 4];
     let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
     let tail: f64 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
@@ -488,6 +481,67 @@ mod tests {
                 }
                 let stationarity = grad.iter().map(|v| v.abs()).fold(0.0, f64::max);
                 assert!(stationarity < 1e-9, "stationarity {stationarity:e}");
+            }
+        }
+    }
+
+    #[test]
+    fn qps_with_most_box_sides_active_and_low_rank_rows_match_an_interior_point_solution() {
+        // The kick's shape: a linear term far outside the box (most coordinates end on a side)
+        // and rows in groups of low rank (a foot's rows move with its few DOFs), some repeated,
+        // so that fixing coordinates makes rows dependent on the free ones.
+        let mut rng = Rng(0x2545_f491_4f6c_dd1d);
+        for (n, groups, trust) in [(30, 3, 0.05), (60, 6, 0.02), (90, 4, 0.1)] {
+            for _ in 0..4 {
+                let mut columns = Vec::new();
+                for _ in 0..groups {
+                    let basis: Vec<Vec<f64>> = (0..3).map(|_| (0..n).map(|_| rng.symmetric()).collect()).collect();
+                    for _ in 0..8 {
+                        let w: Vec<f64> = (0..3).map(|_| rng.symmetric()).collect();
+                        let row: Vec<f64> = (0..n).map(|k| (0..3).map(|b| w[b] * basis[b][k]).sum()).collect();
+                        columns.push(row.clone());
+                        if rng.symmetric() > 0.6 {
+                            columns.push(row.iter().map(|v| 2.0 * v).collect());
+                        }
+                    }
+                }
+                let m = columns.len();
+                let normals = DMatrix::from_fn(n, m, |k, i| columns[i][k]);
+                let rhs: Vec<f64> = (0..m).map(|_| 0.01 * rng.symmetric().abs()).collect();
+                let linear: Vec<f64> = (0..n).map(|_| 0.5 * rng.symmetric()).collect();
+                let sol = solve(&normals, &rhs, &linear, trust, n).unwrap();
+                let on_box = sol.e.iter().filter(|v| (v.abs() - trust).abs() < 1e-12).count();
+                assert!(on_box > n / 2, "most coordinates on the box: {on_box} of {n}");
+                let (reference, status) = clarabel(&normals, &rhs, &linear, trust);
+                assert_eq!(status, SolverStatus::Solved);
+                let diff = sol
+                    .e
+                    .iter()
+                    .zip(&reference)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                // (Clarabel's own accuracy on these degenerate rows is ~1e-7; the KKT conditions
+                // below are the exact test.)
+                assert!(diff < 1e-6, "n {n} m {m}: |e − e_ref|∞ = {diff:e}");
+                let mut grad: Vec<f64> = (0..n)
+                    .map(|k| sol.e[k] + linear[k] + sol.box_upper[k] - sol.box_lower[k])
+                    .collect();
+                for i in 0..m {
+                    let slack = rhs[i] - normals.column(i).dot(&DVector::from_column_slice(&sol.e));
+                    assert!(slack > -1e-9 && sol.multipliers[i] >= 0.0, "row {i}");
+                    assert!(sol.multipliers[i] * slack.abs() < 1e-10, "row {i}: complementarity");
+                    for (k, g) in grad.iter_mut().enumerate() {
+                        *g += sol.multipliers[i] * normals[(k, i)];
+                    }
+                }
+                let stationarity = grad.iter().map(|v| v.abs()).fold(0.0, f64::max);
+                assert!(stationarity < 1e-9, "stationarity {stationarity:e}");
+                for k in 0..n {
+                    assert!(sol.e[k].abs() <= trust + 1e-12, "coordinate {k} outside the box");
+                    assert!(sol.box_upper[k] >= 0.0 && sol.box_lower[k] >= 0.0);
+                    assert!(sol.box_upper[k] * (trust - sol.e[k]) < 1e-12, "upper side {k}");
+                    assert!(sol.box_lower[k] * (trust + sol.e[k]) < 1e-12, "lower side {k}");
+                }
             }
         }
     }

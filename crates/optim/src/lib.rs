@@ -1,6 +1,7 @@
 //! Sinew's optimization layer: motions as B-spline trajectories, per-sample force sharing, the
 //! infeasibility K, the SQP feasibility repair and spacetime optimization, fatigue retargetting.
 
+mod active_rows;
 pub mod at_rest;
 pub mod bounded_least_squares;
 pub mod bspline;
