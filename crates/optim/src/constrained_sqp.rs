@@ -79,11 +79,23 @@ pub struct ConstrainedSqp {
     trial_k: Vec<f64>,
     trial_g: Vec<Vec<f64>>,
     stop: Option<TerminationReason>,
+    /// The merit after each iteration (the last [`STALL_WINDOW`] + 1).
+    merits: std::collections::VecDeque<f64>,
     /// Objective at the current iterate.
     pub objective: f64,
     /// Trial points whose evaluation failed (rejected).
     pub evaluation_failures: u64,
 }
+
+/// Iterations over which the merit must fall by [`STALL_TOLERANCE`] for the run to go on.
+pub const STALL_WINDOW: usize = 20;
+
+/// The relative fall of the merit, (1 + |merit|)·this, below which [`STALL_WINDOW`] iterations
+/// that end feasible count as stalled: the run ends there, converged to that tolerance. (The
+/// line search accepts only damped steps near the constraints' boundary, and without this
+/// the spacetime SQP spends its iterations on gains of ~10⁻⁶ m per iteration on the kick's
+/// height: a warm-started fatigue repetition took 30–200 of them to raise its peak by ~10⁻⁴ m.)
+pub const STALL_TOLERANCE: f64 = 1e-4;
 
 impl ConstrainedSqp {
     /// A solver with initial trust region `trust` and ℓ∞ penalty `penalty` (raised when the
@@ -107,9 +119,23 @@ impl ConstrainedSqp {
             trial_k: Vec::new(),
             trial_g: Vec::new(),
             stop: None,
+            merits: std::collections::VecDeque::new(),
             objective: 0.0,
             evaluation_failures: 0,
         }
+    }
+
+    /// Records the merit after an iteration; whether the run has stalled there: the iterate
+    /// is `feasible` and the merit fell by less than [`STALL_TOLERANCE`]·(1 + |merit|) over
+    /// the last [`STALL_WINDOW`] iterations.
+    fn stalled(&mut self, merit: f64, feasible: bool) -> bool {
+        self.merits.push_back(merit);
+        if self.merits.len() > STALL_WINDOW + 1 {
+            self.merits.pop_front();
+        }
+        feasible
+            && self.merits.len() == STALL_WINDOW + 1
+            && self.merits[0] - merit < STALL_TOLERANCE * (1.0 + merit.abs())
     }
 
     fn merit(&self, j: f64, k: &[f64], epsilon: f64) -> f64 {
@@ -213,6 +239,8 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
         self.upper = op.upper().to_vec();
         self.ties = op.ties().to_vec();
         let merit = self.merit(self.j, &self.k, op.epsilon());
+        self.merits.clear();
+        self.merits.push_back(merit);
         Ok((state.param(x).cost(merit), None))
     }
 
@@ -349,6 +377,7 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
                     self.restarted = true;
                 }
             }
+            self.stalled(merit, false);
             return Ok((state.param(x).cost(merit), None));
         };
         self.restarted = false;
@@ -375,6 +404,12 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
             self.trust = (self.trust * 2.0).min(1.0);
         }
         let merit_new = self.merit(self.j, &self.k, eps);
+        let feasible = self.k.iter().all(|&v| v <= eps);
+        if self.stalled(merit_new, feasible) {
+            self.stop = Some(TerminationReason::SolverExit(format!(
+                "converged: the merit fell by less than {STALL_TOLERANCE:e} (relative) over {STALL_WINDOW} iterations"
+            )));
+        }
         let kv = argmin::kv!("objective" => self.j; "alpha" => alpha; "sigma" => step.sigma; "corrected" => corrected;);
         Ok((state.param(x_new).cost(merit_new), Some(kv)))
     }
@@ -486,6 +521,33 @@ mod tests {
         let x = res.state.get_best_param().unwrap();
         let r = 5f64.sqrt();
         assert!((x[0] - 2.0 / r).abs() < 1e-4 && (x[1] - 1.0 / r).abs() < 1e-4, "{x:?}");
+    }
+
+    #[test]
+    fn a_run_stalls_when_its_feasible_merit_stops_falling_over_the_window() {
+        let solver = || {
+            let mut s = ConstrainedSqp::new(1.0, 10.0, Arc::new(AtomicBool::new(false)));
+            s.merits.push_back(-1.0);
+            s
+        };
+        // Falling by 10⁻⁶ an iteration: (1 + |J|)·STALL_TOLERANCE ≈ 2·10⁻⁴ over the window
+        // is not met, so the run stalls at the window's end, and not before.
+        let mut slow = solver();
+        let stalls: Vec<bool> = (1..=STALL_WINDOW + 3)
+            .map(|i| slow.stalled(-1.0 - 1e-6 * i as f64, true))
+            .collect();
+        assert!(stalls[..STALL_WINDOW - 1].iter().all(|s| !s), "{stalls:?}");
+        assert!(stalls[STALL_WINDOW - 1..].iter().all(|s| *s), "{stalls:?}");
+        // The same progress at infeasible iterates never stops it.
+        let mut infeasible = solver();
+        assert!((1..=3 * STALL_WINDOW).all(|i| !infeasible.stalled(-1.0 - 1e-6 * i as f64, false)));
+        // Falling by 10⁻⁴ an iteration (2·10⁻³ over the window) goes on.
+        let mut fast = solver();
+        assert!((1..=3 * STALL_WINDOW).all(|i| !fast.stalled(-1.0 - 1e-4 * i as f64, true)));
+        // A rise (a rejected step leaves the merit; a worse iterate) counts as no fall.
+        let mut flat = solver();
+        let flat_stalls: Vec<bool> = (1..=STALL_WINDOW).map(|_| flat.stalled(-1.0, true)).collect();
+        assert_eq!(flat_stalls.iter().filter(|s| **s).count(), 1, "{flat_stalls:?}");
     }
 
     #[test]
