@@ -135,6 +135,24 @@ fn solve_inline(normals: &DMatrix<f64>, rhs: &[f64], linear: &[f64], trust: f64,
     let mut iterations = 0usize;
     let limit = 20 * (n + m) + 100;
     let mut candidates: Vec<(Constraint, f64)> = Vec::new();
+    // Every box side the unconstrained minimum −c violates starts active, at e_k = ±Δ with
+    // the multiplier |c_k| − Δ > 0: the minimum of the QP with those sides as equalities and
+    // nothing else, so the start is dual feasible, as the method needs. (Adding them one by
+    // one from e = −c reaches the same point: each is a unit normal orthogonal to the others.)
+    if trust.is_finite() {
+        for k in 0..boxed {
+            let sign = if e[k] > 0.0 { 1.0 } else { -1.0 };
+            let violation = sign * e[k] - trust;
+            if violation > FEASIBILITY_TOLERANCE {
+                let c = Constraint::Box(k, sign);
+                e[k] = sign * trust;
+                free[k] = 0.0;
+                active.push(c);
+                u.push(violation);
+                mark(c, true, &mut is_active_row, &mut is_active_box);
+            }
+        }
+    }
     loop {
         // The next violated constraint: from the last scan's, re-checked; a new scan when none
         // of them is still violated.
