@@ -46,6 +46,8 @@ pub(crate) struct ActiveRows {
     work: Vec<f64>,
     work_q: Vec<f64>,
     householder: Vec<f64>,
+    /// A fixed coordinate's row of Q, or the rows' entries at a coordinate set free.
+    spike: Vec<f64>,
 }
 
 impl ActiveRows {
@@ -61,6 +63,7 @@ impl ActiveRows {
             work: vec![0.0; n],
             work_q: vec![0.0; n + 1],
             householder: vec![0.0; n + 1],
+            spike: vec![0.0; n],
         }
     }
 
@@ -157,13 +160,19 @@ impl ActiveRows {
         if q == 0 {
             return true;
         }
-        let a: Vec<f64> = (0..q).map(|c| self.q[c * n + k]).collect();
-        let a_sq: f64 = a.iter().map(|v| v * v).sum();
+        // a (taken from its buffer, put back below: nothing is allocated per change).
+        let mut a = std::mem::take(&mut self.spike);
+        for (c, ac) in a[..q].iter_mut().enumerate() {
+            *ac = self.q[c * n + k];
+        }
+        let a_sq: f64 = a[..q].iter().map(|v| v * v).sum();
         if a_sq == 0.0 {
+            self.spike = a;
             return true;
         }
         let room = 1.0 - a_sq;
         if room.is_nan() || room <= FIX_TOLERANCE {
+            self.spike = a;
             return self.refactor(normals, free);
         }
         let root = room.sqrt();
@@ -171,14 +180,14 @@ impl ActiveRows {
         // g = Q̃a.
         let g = &mut self.work;
         g.fill(0.0);
-        for (c, ac) in a.iter().enumerate() {
+        for (c, ac) in a[..q].iter().enumerate() {
             let column = &mut self.q[c * n..(c + 1) * n];
             column[k] = 0.0;
             for (gk, qk) in g.iter_mut().zip(column.iter()) {
                 *gk += ac * qk;
             }
         }
-        for (c, ac) in a.iter().enumerate() {
+        for (c, ac) in a[..q].iter().enumerate() {
             let scale = gamma * ac;
             for (qk, gk) in self.q[c * n..(c + 1) * n].iter_mut().zip(g.iter()) {
                 *qk += scale * gk;
@@ -188,11 +197,12 @@ impl ActiveRows {
         for r in 0..q {
             self.work_q[r] = (0..q).map(|c| self.t[c * n + r] * a[c]).sum();
         }
-        for (c, ac) in a.iter().enumerate() {
+        for (c, ac) in a[..q].iter().enumerate() {
             for r in 0..q {
                 self.t[c * n + r] += gamma * self.work_q[r] * ac;
             }
         }
+        self.spike = a;
         self.changed(normals, free)
     }
 
@@ -204,14 +214,21 @@ impl ActiveRows {
         if q == 0 {
             return true;
         }
-        let w: Vec<f64> = self.rows.iter().map(|&i| normals[(k, i)]).collect();
+        let w = &mut self.spike[..q];
+        for (wa, &i) in w.iter_mut().zip(&self.rows) {
+            *wa = normals[(k, i)];
+        }
         if w.iter().all(|&v| v == 0.0) {
             return true;
         }
         // y = (−Tᵀw, 1)/‖·‖.
         let y = &mut self.work_q;
         for (c, yc) in y[..q].iter_mut().enumerate() {
-            *yc = -self.t[c * n..c * n + q].iter().zip(&w).map(|(t, w)| t * w).sum::<f64>();
+            *yc = -self.t[c * n..c * n + q]
+                .iter()
+                .zip(&self.spike[..q])
+                .map(|(t, w)| t * w)
+                .sum::<f64>();
         }
         y[q] = 1.0;
         if !self.reflector(q + 1) {

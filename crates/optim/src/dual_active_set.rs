@@ -431,6 +431,46 @@ mod tests {
         (normals, rhs, linear)
     }
 
+    /// That `sol` is the QP's solution: within `reference_tolerance` of Clarabel's, and its
+    /// KKT conditions (primal and dual feasibility, complementarity, stationarity).
+    fn assert_solves(
+        sol: &DualActiveSetSolution,
+        normals: &DMatrix<f64>,
+        rhs: &[f64],
+        linear: &[f64],
+        trust: f64,
+        reference_tolerance: f64,
+    ) {
+        let (n, m) = normals.shape();
+        let (reference, status) = clarabel(normals, rhs, linear, trust.min(1e6));
+        assert_eq!(status, SolverStatus::Solved);
+        let diff = sol
+            .e
+            .iter()
+            .zip(&reference)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            diff < reference_tolerance,
+            "n {n} m {m} Δ {trust}: |e − e_ref|∞ = {diff:e}"
+        );
+        // KKT: e + c + Σuᵢnᵢ + box terms = 0, u ≥ 0, complementarity.
+        let mut grad: Vec<f64> = (0..n)
+            .map(|k| sol.e[k] + linear[k] + sol.box_upper[k] - sol.box_lower[k])
+            .collect();
+        for i in 0..m {
+            assert!(sol.multipliers[i] >= 0.0);
+            let slack = rhs[i] - normals.column(i).dot(&DVector::from_column_slice(&sol.e));
+            assert!(slack > -1e-9, "row {i} violated by {}", -slack);
+            assert!(sol.multipliers[i] * slack.abs() < 1e-9, "row {i}: complementarity");
+            for (k, g) in grad.iter_mut().enumerate() {
+                *g += sol.multipliers[i] * normals[(k, i)];
+            }
+        }
+        let stationarity = grad.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        assert!(stationarity < 1e-9, "stationarity {stationarity:e}");
+    }
+
     #[test]
     fn the_avx2_build_gives_bitwise_the_portable_builds_solution() {
         // On a CPU without AVX2 both calls run the portable build (and the test shows nothing).
@@ -475,30 +515,7 @@ mod tests {
             for _ in 0..5 {
                 let (normals, rhs, linear) = random_qp(&mut rng, n, m);
                 let sol = solve(&normals, &rhs, &linear, trust, n).unwrap();
-                let (reference, status) = clarabel(&normals, &rhs, &linear, trust.min(1e6));
-                assert_eq!(status, SolverStatus::Solved);
-                let diff = sol
-                    .e
-                    .iter()
-                    .zip(&reference)
-                    .map(|(a, b)| (a - b).abs())
-                    .fold(0.0, f64::max);
-                assert!(diff < 1e-7, "n {n} m {m} Δ {trust}: |e − e_ref|∞ = {diff:e}");
-                // KKT: e + c + Σuᵢnᵢ + box terms = 0, u ≥ 0, complementarity.
-                let mut grad: Vec<f64> = (0..n)
-                    .map(|k| sol.e[k] + linear[k] + sol.box_upper[k] - sol.box_lower[k])
-                    .collect();
-                for i in 0..m {
-                    assert!(sol.multipliers[i] >= 0.0);
-                    let slack = rhs[i] - normals.column(i).dot(&DVector::from_column_slice(&sol.e));
-                    assert!(slack > -1e-9, "row {i} violated by {}", -slack);
-                    assert!(sol.multipliers[i] * slack.abs() < 1e-9, "row {i}: complementarity");
-                    for (k, g) in grad.iter_mut().enumerate() {
-                        *g += sol.multipliers[i] * normals[(k, i)];
-                    }
-                }
-                let stationarity = grad.iter().map(|v| v.abs()).fold(0.0, f64::max);
-                assert!(stationarity < 1e-9, "stationarity {stationarity:e}");
+                assert_solves(&sol, &normals, &rhs, &linear, trust, 1e-7);
             }
         }
     }
@@ -530,30 +547,9 @@ mod tests {
                 let sol = solve(&normals, &rhs, &linear, trust, n).unwrap();
                 let on_box = sol.e.iter().filter(|v| (v.abs() - trust).abs() < 1e-12).count();
                 assert!(on_box > n / 2, "most coordinates on the box: {on_box} of {n}");
-                let (reference, status) = clarabel(&normals, &rhs, &linear, trust);
-                assert_eq!(status, SolverStatus::Solved);
-                let diff = sol
-                    .e
-                    .iter()
-                    .zip(&reference)
-                    .map(|(a, b)| (a - b).abs())
-                    .fold(0.0, f64::max);
                 // (Clarabel's own accuracy on these degenerate rows is ~1e-7; the KKT conditions
-                // below are the exact test.)
-                assert!(diff < 1e-6, "n {n} m {m}: |e − e_ref|∞ = {diff:e}");
-                let mut grad: Vec<f64> = (0..n)
-                    .map(|k| sol.e[k] + linear[k] + sol.box_upper[k] - sol.box_lower[k])
-                    .collect();
-                for i in 0..m {
-                    let slack = rhs[i] - normals.column(i).dot(&DVector::from_column_slice(&sol.e));
-                    assert!(slack > -1e-9 && sol.multipliers[i] >= 0.0, "row {i}");
-                    assert!(sol.multipliers[i] * slack.abs() < 1e-10, "row {i}: complementarity");
-                    for (k, g) in grad.iter_mut().enumerate() {
-                        *g += sol.multipliers[i] * normals[(k, i)];
-                    }
-                }
-                let stationarity = grad.iter().map(|v| v.abs()).fold(0.0, f64::max);
-                assert!(stationarity < 1e-9, "stationarity {stationarity:e}");
+                // are the exact test.)
+                assert_solves(&sol, &normals, &rhs, &linear, trust, 1e-6);
                 for k in 0..n {
                     assert!(sol.e[k].abs() <= trust + 1e-12, "coordinate {k} outside the box");
                     assert!(sol.box_upper[k] >= 0.0 && sol.box_lower[k] >= 0.0);
