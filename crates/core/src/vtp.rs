@@ -47,7 +47,7 @@ impl TriangleMesh {
     }
 }
 
-/// Reads a `.vtp` file; errors name it by its file name.
+/// Reads a `.vtp` file; errors name it by its path as given.
 pub fn load_vtp(path: &Path) -> ModelResult<TriangleMesh> {
     let (text, source) = crate::text_file::read_text(path, "a .vtp file")?;
     parse_vtp(&text, &source)

@@ -155,54 +155,54 @@ impl ActiveRows {
     /// Coordinate k has become fixed (`free` already says so).
     #[inline(always)]
     pub(crate) fn fix(&mut self, normals: &DMatrix<f64>, free: &[f64], k: usize) -> bool {
-        let n = self.n;
-        let q = self.rows.len();
-        if q == 0 {
-            return true;
+        let (n, q) = (self.n, self.rows.len());
+        // The buffers as separate borrows (a: the coordinate's row of Q, in `spike`).
+        let Self {
+            q: qm,
+            t,
+            work: g,
+            work_q: ta,
+            spike: a,
+            ..
+        } = self;
+        let a = &mut a[..q];
+        for (c, ac) in a.iter_mut().enumerate() {
+            *ac = qm[c * n + k];
         }
-        // a (taken from its buffer, put back below: nothing is allocated per change).
-        let mut a = std::mem::take(&mut self.spike);
-        for (c, ac) in a[..q].iter_mut().enumerate() {
-            *ac = self.q[c * n + k];
-        }
-        let a_sq: f64 = a[..q].iter().map(|v| v * v).sum();
+        let a_sq: f64 = a.iter().map(|v| v * v).sum();
         if a_sq == 0.0 {
-            self.spike = a;
             return true;
         }
         let room = 1.0 - a_sq;
         if room.is_nan() || room <= FIX_TOLERANCE {
-            self.spike = a;
             return self.refactor(normals, free);
         }
         let root = room.sqrt();
         let gamma = 1.0 / (root * (1.0 + root));
-        // g = Q̃a.
-        let g = &mut self.work;
+        // g = Q̃a, then Q' = Q̃ + γgaᵀ.
         g.fill(0.0);
-        for (c, ac) in a[..q].iter().enumerate() {
-            let column = &mut self.q[c * n..(c + 1) * n];
+        for (c, ac) in a.iter().enumerate() {
+            let column = &mut qm[c * n..(c + 1) * n];
             column[k] = 0.0;
             for (gk, qk) in g.iter_mut().zip(column.iter()) {
                 *gk += ac * qk;
             }
         }
-        for (c, ac) in a[..q].iter().enumerate() {
+        for (c, ac) in a.iter().enumerate() {
             let scale = gamma * ac;
-            for (qk, gk) in self.q[c * n..(c + 1) * n].iter_mut().zip(g.iter()) {
+            for (qk, gk) in qm[c * n..(c + 1) * n].iter_mut().zip(g.iter()) {
                 *qk += scale * gk;
             }
         }
         // T' = T + γ(Ta)aᵀ.
-        for r in 0..q {
-            self.work_q[r] = (0..q).map(|c| self.t[c * n + r] * a[c]).sum();
+        for (r, tr) in ta[..q].iter_mut().enumerate() {
+            *tr = (0..q).map(|c| t[c * n + r] * a[c]).sum();
         }
-        for (c, ac) in a[..q].iter().enumerate() {
-            for r in 0..q {
-                self.t[c * n + r] += gamma * self.work_q[r] * ac;
+        for (c, ac) in a.iter().enumerate() {
+            for (tcr, tr) in t[c * n..c * n + q].iter_mut().zip(&ta[..q]) {
+                *tcr += gamma * tr * ac;
             }
         }
-        self.spike = a;
         self.changed(normals, free)
     }
 

@@ -104,7 +104,7 @@ fn solve_avx2(normals: &DMatrix<f64>, rhs: &[f64], linear: &[f64], trust: f64, b
 /// active set costs O(n|A| + |A|²): the kick's step QPs end with ~156 box sides and ~6 rows
 /// active of 172 variables, where the factorization of all active normals this replaced (J, R
 /// of n × n, Givens-updated) cost O(n²) per change (on the kick's height optimization, 2.6 s
-/// of GI time in 400 step QPs, now 0.8 s).
+/// of GI time in 400 step QPs, 0.8 s with this factorization, 0.7 s with the start below).
 #[inline(always)]
 fn solve_inline(normals: &DMatrix<f64>, rhs: &[f64], linear: &[f64], trust: f64, boxed: usize) -> Solved {
     let n = normals.nrows();
