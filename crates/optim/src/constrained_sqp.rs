@@ -34,6 +34,24 @@ pub trait ConstrainedProblem {
         k: &mut Vec<f64>,
         g: &mut Vec<Vec<f64>>,
     ) -> Result<f64, String>;
+    /// [`Self::evaluate`] of x without gradients and, beside it (on another thread, where the
+    /// problem can), the values at `spare`: a point the caller may evaluate next, kept aside so
+    /// that a later `evaluate(spare, false, ..)` takes them instead of evaluating again. Every
+    /// call returns exactly what the same calls in sequence without the spare would; values
+    /// kept aside have no effect until taken. By default only x is evaluated.
+    fn evaluate_with_spare(
+        &mut self,
+        x: &[f64],
+        spare: &[f64],
+        gj: &mut Vec<f64>,
+        k: &mut Vec<f64>,
+        g: &mut Vec<Vec<f64>>,
+    ) -> Result<f64, String> {
+        let _ = spare;
+        self.evaluate(x, false, gj, k, g)
+    }
+    /// Drops the values that [`Self::evaluate_with_spare`] kept aside and nothing took.
+    fn discard_spares(&mut self) {}
     /// Independent blocks of variables for a partitioned quasi-Newton Hessian (`None`: dense).
     fn hessian_blocks(&self) -> Option<Vec<Vec<usize>>> {
         None
@@ -301,14 +319,46 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
             self.stop = Some(TerminationReason::SolverConverged);
             return Ok((state.param(x).cost(merit), None));
         }
+        // Backtracking on α = 1, ½, ¼, … (attempts 0 … 5), the full step's rejection followed by
+        // a second-order correction. Each evaluation that is not already aside sets aside the
+        // next trial point this search may need (the problem evaluates it on the other core):
+        // the same evaluations in the same order as one by one, in fewer rounds when steps are
+        // backtracked, as most are.
+        const ATTEMPTS: usize = 6;
+        op.discard_spares();
+        let trial_at = |attempt: usize| -> Vec<f64> {
+            let alpha = 0.5f64.powi(attempt as i32);
+            x.iter().zip(&step.d).map(|(v, d)| v + alpha * d).collect()
+        };
+        let mut aside = [false; ATTEMPTS];
+        let next_aside = |aside: &mut [bool; ATTEMPTS], from: usize| -> Option<usize> {
+            let a = (from..ATTEMPTS).find(|&a| !aside[a])?;
+            aside[a] = true;
+            Some(a)
+        };
         let mut alpha = 1.0;
         let mut accepted = None;
         let mut corrected = false;
-        for attempt in 0..6 {
-            let trial: Vec<f64> = x.iter().zip(&step.d).map(|(v, d)| v + alpha * d).collect();
+        for attempt in 0..ATTEMPTS {
+            let trial = trial_at(attempt);
+            let evaluated = if aside[attempt] {
+                op.evaluate(&trial, false, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g)
+            } else {
+                aside[attempt] = true;
+                match next_aside(&mut aside, attempt + 1) {
+                    Some(spare) => op.evaluate_with_spare(
+                        &trial,
+                        &trial_at(spare),
+                        &mut self.trial_gj,
+                        &mut self.trial_k,
+                        &mut self.trial_g,
+                    ),
+                    None => op.evaluate(&trial, false, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g),
+                }
+            };
             // A trial point the per-sample QPs cannot evaluate (no solution in Clarabel's status
             // there) is rejected like one that does not lower the merit.
-            let Ok(j) = op.evaluate(&trial, false, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g) else {
+            let Ok(j) = evaluated else {
                 self.evaluation_failures += 1;
                 alpha *= 0.5;
                 continue;
@@ -333,7 +383,17 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
                     .collect();
                 if let Ok(soc) = solve(&self.hessian, &rhs_soc, &mut prepared) {
                     let trial: Vec<f64> = x.iter().zip(&soc.d).map(|(v, d)| v + d).collect();
-                    match op.evaluate(&trial, false, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g) {
+                    let evaluated = match next_aside(&mut aside, 1) {
+                        Some(spare) => op.evaluate_with_spare(
+                            &trial,
+                            &trial_at(spare),
+                            &mut self.trial_gj,
+                            &mut self.trial_k,
+                            &mut self.trial_g,
+                        ),
+                        None => op.evaluate(&trial, false, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g),
+                    };
+                    match evaluated {
                         Ok(j) if self.merit(j, &self.trial_k, eps) <= merit + 0.1 * step.predicted => {
                             accepted = Some(trial);
                             corrected = true;
@@ -346,6 +406,7 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
             }
             alpha *= 0.5;
         }
+        op.discard_spares();
         // The accepted point's gradients; where they cannot be had, the step is rejected too.
         let accepted = accepted.and_then(|x_new| {
             match op.evaluate(&x_new, true, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g) {

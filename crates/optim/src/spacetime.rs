@@ -42,6 +42,59 @@ pub struct SpacetimeProblem<'p> {
     epsilon: f64,
     cuts: FaceCuts,
     scratch_arms: Vec<f64>,
+    /// Evaluators free to evaluate a spare point (see [`ConstrainedProblem::evaluate_with_spare`]).
+    idle: Vec<MotionEvaluator<'p>>,
+    /// Spare points evaluated and not yet taken, each with its evaluator and outcome.
+    aside: Vec<(Vec<f64>, MotionEvaluator<'p>, Result<(), String>)>,
+    /// How many evaluations took values set aside.
+    spares_taken: usize,
+}
+
+/// How many spare points a line search keeps aside at most (the constrained SQP's
+/// second-order correction sets aside a second one while the first waits).
+const SPARES: usize = 2;
+
+impl<'p> SpacetimeProblem<'p> {
+    /// The problem of optimizing `objective` (whose value at the start `motion` is
+    /// `initial_objective`) with every Kᵢ ≤ ε.
+    fn new(
+        problem: &'p FeasibilityProblem,
+        objective: &'p Objective,
+        motion: &SplineMotion,
+        initial_objective: f64,
+        epsilon: f64,
+    ) -> Self {
+        SpacetimeProblem {
+            problem,
+            objective,
+            evaluator: MotionEvaluator::new(problem, motion),
+            // Kᵢ ≤ k_scale is the constraint: a hair inside ε (see `SOLVER_MARGIN`).
+            k_scale: epsilon * (1.0 - SOLVER_MARGIN),
+            j_scale: initial_objective.abs().max(1e-3),
+            epsilon,
+            cuts: FaceCuts::new(problem.n_samples),
+            scratch_arms: Vec::new(),
+            idle: Vec::new(),
+            aside: Vec::new(),
+            spares_taken: 0,
+        }
+    }
+
+    /// The sequential pass at x into `self.evaluator`, taking it from the spare points set
+    /// aside when one is x, and skipped when gradients are asked at the x it already holds.
+    fn pass(&mut self, x: &[f64], gradients: bool) -> Result<(), String> {
+        if let Some(at) = self.aside.iter().position(|(xs, _, _)| xs == x) {
+            let (_, evaluator, outcome) = self.aside.swap_remove(at);
+            let previous = std::mem::replace(&mut self.evaluator, evaluator);
+            self.idle.push(previous);
+            self.spares_taken += 1;
+            return outcome;
+        }
+        if !(gradients && self.evaluator.holds(x)) {
+            self.evaluator.evaluate(x, false)?;
+        }
+        Ok(())
+    }
 }
 
 impl ConstrainedProblem for SpacetimeProblem<'_> {
@@ -86,11 +139,56 @@ impl ConstrainedProblem for SpacetimeProblem<'_> {
         k: &mut Vec<f64>,
         g: &mut Vec<Vec<f64>>,
     ) -> Result<f64, String> {
-        // The sequential pass (unless a trial just made it), then the faces it met, then
-        // (posing them first) the gradients.
-        if !(gradients && self.evaluator.holds(x)) {
-            self.evaluator.evaluate(x, false)?;
+        // The sequential pass (unless a trial just made it, or it was set aside), then the faces
+        // it met, then (posing them first) the gradients.
+        if gradients {
+            self.discard_spares();
         }
+        self.pass(x, gradients)?;
+        self.finish(x, gradients, gj, k, g)
+    }
+    fn evaluate_with_spare(
+        &mut self,
+        x: &[f64],
+        spare: &[f64],
+        gj: &mut Vec<f64>,
+        k: &mut Vec<f64>,
+        g: &mut Vec<Vec<f64>>,
+    ) -> Result<f64, String> {
+        let known = |p: &[f64]| self.aside.iter().any(|(xs, _, _)| xs == p);
+        if known(x) || known(spare) || self.aside.len() >= SPARES {
+            return self.evaluate(x, false, gj, k, g);
+        }
+        let mut other = match self.idle.pop() {
+            Some(e) => e,
+            None => MotionEvaluator::new(self.problem, &self.evaluator.motion),
+        };
+        // Each pass depends only on its point (every workspace starts it afresh), so the spare's
+        // values are those a later pass there would give.
+        let evaluator = &mut self.evaluator;
+        let (here, there) = rayon::join(|| evaluator.evaluate(x, false), || other.evaluate(spare, false));
+        self.aside.push((spare.to_vec(), other, there));
+        here?;
+        self.finish(x, false, gj, k, g)
+    }
+    fn discard_spares(&mut self) {
+        for (_, evaluator, _) in self.aside.drain(..) {
+            self.idle.push(evaluator);
+        }
+    }
+}
+
+impl SpacetimeProblem<'_> {
+    /// Everything after the sequential pass at x: the faces it met, the constraint values and
+    /// the objective and, with `gradients` (posing the faces first), their gradients.
+    fn finish(
+        &mut self,
+        x: &[f64],
+        gradients: bool,
+        gj: &mut Vec<f64>,
+        k: &mut Vec<f64>,
+        g: &mut Vec<Vec<f64>>,
+    ) -> Result<f64, String> {
         self.cuts.note(&self.evaluator.eval.bases, self.k_scale.sqrt());
         if gradients {
             self.cuts.activate();
@@ -288,19 +386,8 @@ pub fn optimize_with_progress<F: FnMut(&OptimizeProgress) + 'static>(
     let start = Instant::now();
     let mut ws = SampleWorkspace::new(&problem.body);
     let initial_objective = objective.evaluate(problem, motion, &mut ws, None)?;
-    // Kᵢ ≤ k_scale is the constraint: a hair inside ε (see `SOLVER_MARGIN`).
-    let k_scale = epsilon * (1.0 - SOLVER_MARGIN);
-    let j_scale = initial_objective.abs().max(1e-3);
-    let sp = SpacetimeProblem {
-        problem,
-        objective,
-        evaluator: MotionEvaluator::new(problem, motion),
-        k_scale,
-        j_scale,
-        epsilon,
-        cuts: FaceCuts::new(problem.n_samples),
-        scratch_arms: Vec::new(),
-    };
+    let sp = SpacetimeProblem::new(problem, objective, motion, initial_objective, epsilon);
+    let j_scale = sp.j_scale;
     let solver = ConstrainedSqp::new(0.1, 10.0, cancel);
     // The iterates the merit function counts as feasible, kept as fall-backs: the ℓ∞ merit
     // may end on an iterate a hair over ε (a start within ε must not come back outside it).
@@ -368,4 +455,99 @@ pub fn optimize_with_progress<F: FnMut(&OptimizeProgress) + 'static>(
         termination,
         wall_seconds: start.elapsed().as_secs_f64(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    use sinew_core::default_model::default_model;
+    use sinew_muscle::edits::MuscleEdits;
+
+    use crate::kick::{kick_dofs, kick_motion, kick_schedule};
+    use crate::objective::BodyPoint;
+    use crate::sample::BodySetup;
+
+    /// A problem that evaluates one point at a time: every method but the spare ones is the
+    /// inner problem's.
+    struct OneAtATime<'p>(SpacetimeProblem<'p>);
+
+    impl ConstrainedProblem for OneAtATime<'_> {
+        fn n_variables(&self) -> usize {
+            self.0.n_variables()
+        }
+        fn lower(&self) -> &[f64] {
+            self.0.lower()
+        }
+        fn upper(&self) -> &[f64] {
+            self.0.upper()
+        }
+        fn ties(&self) -> &[(usize, usize)] {
+            self.0.ties()
+        }
+        fn has_new_rows(&self) -> bool {
+            self.0.has_new_rows()
+        }
+        fn row_groups(&self) -> Vec<std::ops::Range<usize>> {
+            self.0.row_groups()
+        }
+        fn epsilon(&self) -> f64 {
+            self.0.epsilon()
+        }
+        fn evaluate(
+            &mut self,
+            x: &[f64],
+            gradients: bool,
+            gj: &mut Vec<f64>,
+            k: &mut Vec<f64>,
+            g: &mut Vec<Vec<f64>>,
+        ) -> Result<f64, String> {
+            self.0.evaluate(x, gradients, gj, k, g)
+        }
+    }
+
+    #[test]
+    fn spare_trial_points_leave_the_optimization_bitwise_as_one_at_a_time() {
+        let model = default_model();
+        let motion = kick_motion(&model).unwrap();
+        let body = BodySetup::new(model.clone(), MuscleEdits::for_model(&model)).unwrap();
+        let problem =
+            FeasibilityProblem::new(body, kick_dofs(&model), &motion, kick_schedule(), 10, (0.3, 3.0)).unwrap();
+        let objective = Objective::Height {
+            point: BodyPoint::parse(&model, "ankle_r").unwrap(),
+        };
+        let mut ws = SampleWorkspace::new(&problem.body);
+        let j0 = objective.evaluate(&problem, &motion, &mut ws, None).unwrap();
+        fn run<P: ConstrainedProblem>(op: P, start: Vec<f64>) -> (Vec<f64>, f64, u64, P) {
+            let solver = ConstrainedSqp::new(0.1, 10.0, Arc::new(AtomicBool::new(false)));
+            let result = Executor::new(op, solver)
+                .configure(|s| s.param(start).max_iters(8))
+                .run()
+                .unwrap();
+            let state = result.state();
+            let x = state.get_best_param().cloned().unwrap();
+            let (cost, iterations) = (state.get_best_cost(), state.get_iter());
+            (x, cost, iterations, result.problem.problem.unwrap())
+        }
+        let x0 = motion.to_vector();
+        let (x_spare, merit_spare, iterations_spare, spared) = run(
+            SpacetimeProblem::new(&problem, &objective, &motion, j0, 1.0),
+            x0.clone(),
+        );
+        let (x_one, merit_one, iterations_one, _) = run(
+            OneAtATime(SpacetimeProblem::new(&problem, &objective, &motion, j0, 1.0)),
+            x0.clone(),
+        );
+        // The runs must have backtracked and used values set aside, or they prove nothing.
+        assert!(
+            spared.spares_taken > 0,
+            "no spare was taken in {iterations_spare} iterations"
+        );
+        assert_eq!(iterations_spare, iterations_one);
+        assert_eq!(merit_spare.to_bits(), merit_one.to_bits());
+        assert!(x_spare != x0, "the run did not move");
+        for (a, b) in x_spare.iter().zip(&x_one) {
+            assert_eq!(a.to_bits(), b.to_bits());
+        }
+    }
 }
