@@ -73,6 +73,8 @@ pub struct BlockWorkspace {
     correction: Vec<f64>,
     correction_rhs: Vec<f64>,
     matrix: Vec<f64>,
+    /// Whether `place` and `x` hold the last solve's solution (a start for the next).
+    solved: bool,
 }
 
 impl BlockWorkspace {
@@ -87,6 +89,7 @@ impl BlockWorkspace {
             correction: vec![0.0; nd],
             correction_rhs: vec![0.0; nd],
             matrix: vec![0.0; nd * nd],
+            solved: false,
         }
     }
 }
@@ -105,6 +108,16 @@ const MULTIPLIER_TOLERANCE: f64 = 1e-13;
 /// Solves the QP, starting from every muscle at its lower bound; `None` when the method does
 /// not settle or the data are not finite or not an interval.
 pub fn solve(problem: &BlockProblem, ws: &mut BlockWorkspace, out: &mut BlockSolution) -> Option<()> {
+    solve_from(problem, ws, out, false)
+}
+
+/// [`solve`], with `warm` starting from the working set of the workspace's last solve (each
+/// muscle held at the same bound, or free at its last activation clamped into the new bounds)
+/// where that solve succeeded on a block of this size: a QP close to the last one (the next
+/// sample of a motion) then needs a few working-set changes instead of one per muscle that
+/// leaves its lower bound. The QP is strictly convex, so the solution is the same up to
+/// rounding from any start.
+pub fn solve_from(problem: &BlockProblem, ws: &mut BlockWorkspace, out: &mut BlockSolution, warm: bool) -> Option<()> {
     let nd = problem.tau.len();
     let n = problem.lower.len();
     let w = problem.weight;
@@ -114,6 +127,8 @@ pub fn solve(problem: &BlockProblem, ws: &mut BlockWorkspace, out: &mut BlockSol
     if ws.x.len() != n || ws.y.len() != nd {
         *ws = BlockWorkspace::new(nd, n);
     }
+    let warm = warm && ws.solved;
+    ws.solved = false;
     let BlockWorkspace {
         place,
         x,
@@ -123,14 +138,21 @@ pub fn solve(problem: &BlockProblem, ws: &mut BlockWorkspace, out: &mut BlockSol
         correction,
         correction_rhs,
         matrix,
+        solved,
     } = ws;
     for i in 0..n {
         let (lo, hi) = (problem.lower[i], problem.upper[i]);
         if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
             return None;
         }
-        x[i] = lo;
-        place[i] = Place::Lower;
+        if !warm {
+            place[i] = Place::Lower;
+        }
+        x[i] = match place[i] {
+            Place::Lower => lo,
+            Place::Upper => hi,
+            Place::Free => x[i].clamp(lo, hi),
+        };
     }
     let limit = CHANGES_PER_MUSCLE * n + 20;
     let mut iterations = 0;
@@ -310,6 +332,7 @@ pub fn solve(problem: &BlockProblem, ws: &mut BlockWorkspace, out: &mut BlockSol
     }
     out.objective = objective;
     out.iterations = iterations;
+    *solved = true;
     Some(())
 }
 
@@ -411,6 +434,71 @@ mod tests {
         assert!(
             feasible > 5 && infeasible > 5 && some_free > 30,
             "{feasible} {infeasible} {some_free}"
+        );
+    }
+
+    #[test]
+    fn a_warm_start_reaches_the_cold_starts_solution_in_fewer_changes() {
+        let mut rng = Rng(0x2545_f491_4f6c_dd1d);
+        let (mut cold_changes, mut warm_changes) = (0, 0);
+        for case in 0..40 {
+            let (nd, n) = (3 + case % 6, 20 + (case * 5) % 30);
+            let a: Vec<f64> = (0..nd * n)
+                .map(|_| {
+                    if rng.unit() < 0.4 {
+                        0.0
+                    } else {
+                        150.0 * (rng.unit() - 0.5)
+                    }
+                })
+                .collect();
+            let mut lower: Vec<f64> = (0..n).map(|_| 0.05 * rng.unit()).collect();
+            let mut upper: Vec<f64> = lower.iter().map(|lo| lo + 0.2 + rng.unit()).collect();
+            let reach = if case % 4 == 0 { 400.0 } else { 60.0 };
+            let mut tau: Vec<f64> = (0..nd).map(|_| reach * (rng.unit() - 0.5)).collect();
+            let mut ws = BlockWorkspace::new(nd, n);
+            let mut sol = BlockSolution::default();
+            // On a fresh workspace a warm start is a cold one, to the bit.
+            let first = BlockProblem {
+                a: &a,
+                tau: &tau,
+                lower: &lower,
+                upper: &upper,
+                weight: 1e-6,
+            };
+            solve_from(&first, &mut ws, &mut sol, true).unwrap();
+            let mut cold = BlockSolution::default();
+            solve(&first, &mut BlockWorkspace::new(nd, n), &mut cold).unwrap();
+            assert!(sol.x.iter().zip(&cold.x).all(|(p, q)| p.to_bits() == q.to_bits()));
+            // The next sample: torques and bounds moved by up to 15 %.
+            for t in tau.iter_mut() {
+                *t *= 1.0 + 0.3 * (rng.unit() - 0.5);
+            }
+            for (lo, hi) in lower.iter_mut().zip(upper.iter_mut()) {
+                *lo *= 1.0 + 0.3 * (rng.unit() - 0.5);
+                *hi *= 1.0 + 0.3 * (rng.unit() - 0.5);
+            }
+            let next = BlockProblem {
+                a: &a,
+                tau: &tau,
+                lower: &lower,
+                upper: &upper,
+                weight: 1e-6,
+            };
+            solve_from(&next, &mut ws, &mut sol, true).unwrap();
+            assert_optimal(&next, &sol);
+            solve(&next, &mut BlockWorkspace::new(nd, n), &mut cold).unwrap();
+            let scale = 1.0 + cold.x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for i in 0..n {
+                assert!((sol.x[i] - cold.x[i]).abs() < 1e-8 * scale, "case {case}, muscle {i}");
+            }
+            assert!((sol.objective - cold.objective).abs() <= 1e-9 * (1.0 + cold.objective));
+            warm_changes += sol.iterations;
+            cold_changes += cold.iterations;
+        }
+        assert!(
+            cold_changes > 400 && 4 * warm_changes < cold_changes,
+            "warm starts made {warm_changes} working-set changes, cold ones {cold_changes}"
         );
     }
 

@@ -372,6 +372,8 @@ struct FeasibilityBlock {
     effort_weight: f64,
     workspace: BlockWorkspace,
     active_set_solution: BlockSolution,
+    /// Whether the next active-set solve starts from the last one's working set.
+    warm_next: bool,
 }
 
 impl FeasibilityBlock {
@@ -420,6 +422,7 @@ impl FeasibilityBlock {
             effort_weight,
             workspace: BlockWorkspace::new(nd, n),
             active_set_solution: BlockSolution::default(),
+            warm_next: false,
         }
     }
 
@@ -463,8 +466,12 @@ impl FeasibilityBlock {
                 upper: &self.upper,
                 weight: self.effort_weight,
             };
-            let solved =
-                bounded_least_squares::solve(&problem, &mut self.workspace, &mut self.active_set_solution).is_some();
+            let warm = std::mem::take(&mut self.warm_next);
+            let (workspace, solution) = (&mut self.workspace, &mut self.active_set_solution);
+            let mut solve_from =
+                |warm| bounded_least_squares::solve_from(&problem, workspace, solution, warm).is_some();
+            // A warm start that does not settle is retried cold before Clarabel is asked.
+            let solved = solve_from(warm) || (warm && solve_from(false));
             if solved {
                 self.solved_by_active_set = true;
                 return Ok(());
@@ -610,6 +617,17 @@ impl Feasibility {
     /// The independent QPs as (muscles, DOFs), pattern indices.
     pub fn blocks(&self) -> impl Iterator<Item = (&[usize], &[usize])> {
         self.blocks.iter().map(|b| (b.muscles.as_slice(), b.dofs.as_slice()))
+    }
+
+    /// Has the next [`Self::solve`] (only the next) start each block's active-set method from
+    /// the working set of its last solve: for a QP close to the last one, such as the next
+    /// sample of a motion. The solution is the same up to rounding; which rounding depends on
+    /// the solves before, so a caller that wants results that depend only on their inputs
+    /// arms it only within a sequence it always solves from the same cold start.
+    pub fn warm_start_next(&mut self) {
+        for block in &mut self.blocks {
+            block.warm_next = true;
+        }
     }
 
     /// Solves for torques `tau`, moment arms, F0 and the bounds [f^min, f^max] (N).
