@@ -12,8 +12,9 @@
 //! optimizer's planted-foot rows as they are now it begins with the hip flexing at 73°/s and
 //! reaches 1.230 m (187 iterations, stopped by a failed line search) against 1.580 m from rest
 //! (200 iterations; both before the gradients carried the fibre lengths from sample to sample,
-//! which took the kick from rest to 1.601 m, and the QPs were solved by active-set methods: now
-//! 1.695 m). Neither optimization converges, so which is higher says where each stopped
+//! which took the kick from rest to 1.601 m, and the QPs were solved by active-set methods:
+//! 1.695 m; 1.709 m now that each sample's feasibility QP starts from the working set of the
+//! sample before). Neither optimization converges, so which is higher says where each stopped
 //! (`cargo run --release -p sinew-optim --example kick_rest_conditions -- [start] [end]`
 //! compares the conditions). The end is left free, as the paper leaves it.
 

@@ -7,9 +7,12 @@
 //!
 //! Not asserted, so printed: the paper's posture at the highest point (less hip flexion and more
 //! knee flexion than the sketch's) and the ankle coming down before the end. The optimizer runs
-//! its 200 iterations, short of convergence, to a peak of 1.695 m, t_f 0.939 s, hip flexion
-//! 85.0° → 108.3° (more, not less as in the paper), knee 0.0° → −5.1° (more flexed, as in the
-//! paper) and the peak at the last sample: half the paper's posture. (With Clarabel solving the
+//! its 200 iterations, short of convergence, to a peak of 1.709 m, t_f 0.943 s, hip flexion
+//! 85.0° → 107.4° (more, not less as in the paper), knee 0.0° → −0.8° (barely more flexed, as in
+//! the paper) and the peak at the last sample: half the paper's posture. (Before each sample's
+//! feasibility QP started from the working set of the sample before: 1.679 m, t_f 0.948 s, hip
+//! 105.0°, knee +1.0°; before the step QPs' active-set method factored only its active rows:
+//! 1.695 m, t_f 0.939 s, hip 108.3°, knee −5.1°. With Clarabel solving the
 //! step QPs and the feasibility QPs to its tolerances: 1.601 m, t_f 0.807 s, hip 102.2°, knee
 //! +6.9°; before the gradients carried the fibre lengths from sample to sample: 1.580 m, t_f
 //! 0.964 s, hip 101.7°, knee +10.0°, the end of its range.)
