@@ -22,9 +22,26 @@ pub fn solve_lower_in_place(l: &[f64], n: usize, b: &mut [f64]) -> bool {
     if (0..n).any(|i| l[i * n + i] == 0.0) {
         return false;
     }
-    substitute_all(l, n, b, false);
+    // Each group of four columns is substituted on its own, so many columns split into two
+    // halves (at a group boundary) on two threads give bitwise the same result.
+    let columns = b.len() / n;
+    if columns >= PARALLEL_COLUMNS && rayon::current_num_threads() > 1 {
+        let (first, second) = b.split_at_mut(4 * columns.div_ceil(8) * n);
+        rayon::join(
+            || substitute_all(l, n, first, false),
+            || substitute_all(l, n, second, false),
+        );
+    } else {
+        substitute_all(l, n, b, false);
+    }
     true
 }
+
+/// From this many right-hand sides on, [`solve_lower_in_place`] splits them over two threads
+/// (the step QP's rows, a few hundred of ~170 entries each: milliseconds of work against a
+/// join's microseconds; 550 columns of n = 172 took 0.65–0.86 ms split, 1.36–1.52 ms on one
+/// thread, in a scratch timing on the 2-core machine).
+const PARALLEL_COLUMNS: usize = 64;
 
 /// L⁻¹ (column-major n × n) of `l` (column-major n × n lower triangular with a positive
 /// diagonal, as a Cholesky factor has): bitwise nalgebra's `solve_lower_triangular_mut` on the
@@ -137,7 +154,8 @@ mod tests {
     #[test]
     fn the_substitution_is_bitwise_nalgebras_for_any_number_of_right_hand_sides() {
         let mut rng = Rng(0x5eed_1234);
-        for (n, columns) in [(1, 1), (3, 5), (17, 4), (40, 9), (64, 1), (33, 0)] {
+        // (70 and 133 columns: split over two threads.)
+        for (n, columns) in [(1, 1), (3, 5), (17, 4), (40, 9), (64, 1), (33, 0), (40, 70), (37, 133)] {
             let l = random_factor(&mut rng, n);
             let b = DMatrix::from_fn(n, columns, |_, _| 10.0 * rng.symmetric());
             let mut want = b.clone();
