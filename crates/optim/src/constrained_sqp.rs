@@ -169,6 +169,21 @@ struct Step {
     predicted: f64,
 }
 
+/// A trial point's values (no gradients), with `spare` set aside beside it when given.
+fn evaluate_trial<O: ConstrainedProblem>(
+    op: &mut O,
+    trial: &[f64],
+    spare: Option<Vec<f64>>,
+    gj: &mut Vec<f64>,
+    k: &mut Vec<f64>,
+    g: &mut Vec<Vec<f64>>,
+) -> Result<f64, String> {
+    match spare {
+        Some(spare) => op.evaluate_with_spare(trial, &spare, gj, k, g),
+        None => op.evaluate(trial, false, gj, k, g),
+    }
+}
+
 /// The step QP (t = σ ≥ 0, the ℓ∞ violation, costing the penalty) through [`StepQp`]: in
 /// e = Lᵀd, with the trust region in H's metric. Its rows are `∇Kᵢᵀd − σ ≤ rhsᵢ`: `ε − Kᵢ` for
 /// the SQP step, other values for the second-order correction; the predicted merit change is
@@ -341,21 +356,20 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
         let mut corrected = false;
         for attempt in 0..ATTEMPTS {
             let trial = trial_at(attempt);
-            let evaluated = if aside[attempt] {
-                op.evaluate(&trial, false, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g)
+            let spare = if aside[attempt] {
+                None
             } else {
                 aside[attempt] = true;
-                match next_aside(&mut aside, attempt + 1) {
-                    Some(spare) => op.evaluate_with_spare(
-                        &trial,
-                        &trial_at(spare),
-                        &mut self.trial_gj,
-                        &mut self.trial_k,
-                        &mut self.trial_g,
-                    ),
-                    None => op.evaluate(&trial, false, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g),
-                }
+                next_aside(&mut aside, attempt + 1).map(trial_at)
             };
+            let evaluated = evaluate_trial(
+                op,
+                &trial,
+                spare,
+                &mut self.trial_gj,
+                &mut self.trial_k,
+                &mut self.trial_g,
+            );
             // A trial point the per-sample QPs cannot evaluate (no solution in Clarabel's status
             // there) is rejected like one that does not lower the merit.
             let Ok(j) = evaluated else {
@@ -383,17 +397,15 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
                     .collect();
                 if let Ok(soc) = solve(&self.hessian, &rhs_soc, &mut prepared) {
                     let trial: Vec<f64> = x.iter().zip(&soc.d).map(|(v, d)| v + d).collect();
-                    let evaluated = match next_aside(&mut aside, 1) {
-                        Some(spare) => op.evaluate_with_spare(
-                            &trial,
-                            &trial_at(spare),
-                            &mut self.trial_gj,
-                            &mut self.trial_k,
-                            &mut self.trial_g,
-                        ),
-                        None => op.evaluate(&trial, false, &mut self.trial_gj, &mut self.trial_k, &mut self.trial_g),
-                    };
-                    match evaluated {
+                    let spare = next_aside(&mut aside, 1).map(trial_at);
+                    match evaluate_trial(
+                        op,
+                        &trial,
+                        spare,
+                        &mut self.trial_gj,
+                        &mut self.trial_k,
+                        &mut self.trial_g,
+                    ) {
                         Ok(j) if self.merit(j, &self.trial_k, eps) <= merit + 0.1 * step.predicted => {
                             accepted = Some(trial);
                             corrected = true;
