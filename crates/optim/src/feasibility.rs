@@ -570,12 +570,11 @@ impl FeasibilityProblem {
                 b.previous.clone_from(&ws.limits.previous_fiber_length);
                 b.has_previous = ws.limits.has_previous;
             }
-            if i > 0 {
-                // Each sample's QP starts from the working set of the one before (the first
-                // from all muscles at their lower bounds, so the pass depends only on its
-                // motion): 27 → 12 working-set changes per solve over the kick's optimization.
-                ws.qp.warm_start_next();
-            }
+            // Each sample's QP starts from the working set of the one before, the first from all
+            // muscles at their lower bounds (set each sample, so that a pass that ended in an
+            // error leaves the next nothing): the pass depends only on its motion. 27 → 12
+            // working-set changes per solve over the kick's optimization.
+            ws.qp.set_warm_start(i > 0);
             let result = evaluate_sample(&self.body, ws, &q, &qd, &qdd, stance, sample_dt, &self.planted[phase])
                 .map_err(|e| format!("sample {i} (u = {u:.3}): {e}"))?;
             if gradients {

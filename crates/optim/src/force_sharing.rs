@@ -341,6 +341,9 @@ pub struct FeasibilitySolution {
     pub tau_ext: Vec<f64>,
     /// |τ_ext|².
     pub tau_ext_squared: f64,
+    /// Working-set changes the blocks' active-set solves made (none counted for a block that
+    /// Clarabel solved).
+    pub working_set_changes: usize,
 }
 
 /// One independent part of the feasibility QP: a connected component of the muscle–DOF
@@ -372,8 +375,6 @@ struct FeasibilityBlock {
     effort_weight: f64,
     workspace: BlockWorkspace,
     active_set_solution: BlockSolution,
-    /// Whether the next active-set solve starts from the last one's working set.
-    warm_next: bool,
 }
 
 impl FeasibilityBlock {
@@ -422,12 +423,12 @@ impl FeasibilityBlock {
             effort_weight,
             workspace: BlockWorkspace::new(nd, n),
             active_set_solution: BlockSolution::default(),
-            warm_next: false,
         }
     }
 
     /// Solves the block on validated global inputs (the solution stays in the solver until
-    /// [`Self::scatter`]).
+    /// [`Self::scatter`]); `warm`: the active-set method starts from its last working set.
+    #[allow(clippy::too_many_arguments)]
     fn solve(
         &mut self,
         pattern: &CrossingPattern,
@@ -436,6 +437,7 @@ impl FeasibilityBlock {
         f0: &[f64],
         f_min: &[f64],
         f_max: &[f64],
+        warm: bool,
     ) -> Result<(), ShareError> {
         let (n, nd) = (self.muscles.len(), self.dofs.len());
         for (k, &d) in self.dofs.iter().enumerate() {
@@ -466,7 +468,6 @@ impl FeasibilityBlock {
                 upper: &self.upper,
                 weight: self.effort_weight,
             };
-            let warm = std::mem::take(&mut self.warm_next);
             let (workspace, solution) = (&mut self.workspace, &mut self.active_set_solution);
             let mut solve_from =
                 |warm| bounded_least_squares::solve_from(&problem, workspace, solution, warm).is_some();
@@ -554,6 +555,8 @@ pub struct Feasibility {
     pub effort_weight: f64,
     /// The last solution.
     pub solution: FeasibilitySolution,
+    /// Whether the next solve starts warm ([`Self::set_warm_start`]).
+    warm_next: bool,
 }
 
 impl Feasibility {
@@ -609,8 +612,10 @@ impl Feasibility {
                 objective: 0.0,
                 tau_ext: vec![0.0; nd],
                 tau_ext_squared: 0.0,
+                working_set_changes: 0,
             },
             pattern,
+            warm_next: false,
         }
     }
 
@@ -619,15 +624,13 @@ impl Feasibility {
         self.blocks.iter().map(|b| (b.muscles.as_slice(), b.dofs.as_slice()))
     }
 
-    /// Has the next [`Self::solve`] (only the next) start each block's active-set method from
-    /// the working set of its last solve: for a QP close to the last one, such as the next
-    /// sample of a motion. The solution is the same up to rounding; which rounding depends on
-    /// the solves before, so a caller that wants results that depend only on their inputs
-    /// arms it only within a sequence it always solves from the same cold start.
-    pub fn warm_start_next(&mut self) {
-        for block in &mut self.blocks {
-            block.warm_next = true;
-        }
+    /// Whether the next [`Self::solve`] (only the next: it clears this whatever its outcome)
+    /// starts each block's active-set method from the working set of its last solve: for a QP
+    /// close to the last one, such as the next sample of a motion. The solution is the same up
+    /// to rounding; which rounding depends on the solves before, so a caller that wants results
+    /// that depend only on their inputs sets it within a sequence it always starts cold.
+    pub fn set_warm_start(&mut self, warm: bool) {
+        self.warm_next = warm;
     }
 
     /// Solves for torques `tau`, moment arms, F0 and the bounds [f^min, f^max] (N).
@@ -639,6 +642,7 @@ impl Feasibility {
         f_min: &[f64],
         f_max: &[f64],
     ) -> Result<&FeasibilitySolution, ShareError> {
+        let warm = std::mem::take(&mut self.warm_next);
         let (n, nd) = (self.pattern.n_muscles, self.pattern.muscles_of_dof.len());
         if tau.len() != nd || f0.len() != n || f_min.len() != n || f_max.len() != n {
             return Err(ShareError::BadInput(format!(
@@ -664,17 +668,21 @@ impl Feasibility {
         if self.blocks.len() > 1 {
             self.blocks
                 .par_iter_mut()
-                .try_for_each(|block| block.solve(pattern, tau, moment_arms, f0, f_min, f_max))?;
+                .try_for_each(|block| block.solve(pattern, tau, moment_arms, f0, f_min, f_max, warm))?;
         } else {
             for block in &mut self.blocks {
-                block.solve(pattern, tau, moment_arms, f0, f_min, f_max)?;
+                block.solve(pattern, tau, moment_arms, f0, f_min, f_max, warm)?;
             }
         }
         // Every block solved: only now is the last solution replaced.
         let out = &mut self.solution;
         let mut objective = 0.0;
+        out.working_set_changes = 0;
         for block in &self.blocks {
             objective += block.scatter(f0, out);
+            if block.solved_by_active_set {
+                out.working_set_changes += block.active_set_solution.iterations;
+            }
         }
         // Muscles in no block: min w x² on [lo, hi]; the multiplier of the active bound is the
         // objective's slope there (KKT: 2 w x − z_lo + z_hi = 0).
@@ -945,6 +953,44 @@ mod block_tests {
             assert_eq!(a.tau_ext[1], tau[1]);
             assert_eq!(a.x[2], 0.1);
         }
+    }
+
+    /// A warm start is for the next solve only, and that solve spends it even when it fails on
+    /// its input: the solve after it starts cold.
+    #[test]
+    fn a_warm_start_is_spent_by_the_next_solve_even_when_that_one_fails() {
+        let p = pattern();
+        let arms = arms(&p);
+        let (lo, hi) = ([10.0, 10.0, 30.0, 0.0, 5.0], F0);
+        let (first, next) = ([60.0, 3.0, 5.0, 10.0], [61.0, 3.0, 5.1, 10.2]);
+        let solve = |qp: &mut Feasibility, tau: &[f64; 4]| qp.solve(tau, &arms, &F0, &lo, &hi).unwrap().clone();
+        let mut cold = Feasibility::new(p.clone(), 1e-6);
+        solve(&mut cold, &first);
+        let cold_next = solve(&mut cold, &next);
+        assert!(
+            cold_next.working_set_changes > 0,
+            "a cold start frees the muscles one by one"
+        );
+        // Armed: the next torques, close to the first, need no change of the working set.
+        let mut warm = Feasibility::new(p.clone(), 1e-6);
+        solve(&mut warm, &first);
+        warm.set_warm_start(true);
+        let warm_next = solve(&mut warm, &next);
+        assert!(warm_next.working_set_changes < cold_next.working_set_changes);
+        // Armed, then a solve that fails on its input: the one after starts cold.
+        let mut spent = Feasibility::new(p, 1e-6);
+        solve(&mut spent, &first);
+        spent.set_warm_start(true);
+        assert!(spent.solve(&next, &arms, &F0[..4], &lo, &hi).is_err());
+        let after = solve(&mut spent, &next);
+        assert_eq!(after.working_set_changes, cold_next.working_set_changes);
+        assert!(
+            after
+                .forces
+                .iter()
+                .zip(&cold_next.forces)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+        );
     }
 
     /// The closed-form parts obey the envelope theorem too.
