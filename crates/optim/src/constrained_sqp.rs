@@ -50,6 +50,13 @@ pub trait ConstrainedProblem {
         let _ = spare;
         self.evaluate(x, false, gj, k, g)
     }
+    /// Runs `work` on this thread while, where the problem can, the values at `spare` are set
+    /// aside on another (as [`Self::evaluate_with_spare`] sets its spare aside), for a caller
+    /// with work of its own before its next evaluation. By default `work` alone runs.
+    fn set_aside_while(&mut self, spare: &[f64], work: &mut (dyn FnMut() + Send)) {
+        let _ = spare;
+        work();
+    }
     /// Drops the values that [`Self::evaluate_with_spare`] kept aside and nothing took.
     fn discard_spares(&mut self) {}
     /// Independent blocks of variables for a partitioned quasi-Newton Hessian (`None`: dense).
@@ -395,7 +402,17 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
                     .zip(&self.g)
                     .map(|(kt, gi)| eps - (kt - gi.iter().zip(&step.d).map(|(a, b)| a * b).sum::<f64>()))
                     .collect();
-                if let Ok(soc) = solve(&self.hessian, &rhs_soc, &mut prepared) {
+                // While its QP is solved here, the next trial point not yet aside is set aside
+                // on the other core: most corrections are rejected, and the search then goes on
+                // down the α's.
+                let mut soc = None;
+                match next_aside(&mut aside, 1).map(trial_at) {
+                    Some(spare) => op.set_aside_while(&spare, &mut || {
+                        soc = Some(solve(&self.hessian, &rhs_soc, &mut prepared));
+                    }),
+                    None => soc = Some(solve(&self.hessian, &rhs_soc, &mut prepared)),
+                }
+                if let Some(Ok(soc)) = soc {
                     let trial: Vec<f64> = x.iter().zip(&soc.d).map(|(v, d)| v + d).collect();
                     let spare = next_aside(&mut aside, 1).map(trial_at);
                     match evaluate_trial(

@@ -45,14 +45,27 @@ pub struct SpacetimeProblem<'p> {
     /// Evaluators free to evaluate a spare point (see [`ConstrainedProblem::evaluate_with_spare`]).
     idle: Vec<MotionEvaluator<'p>>,
     /// Spare points evaluated and not yet taken, each with its evaluator and outcome.
-    aside: Vec<(Vec<f64>, MotionEvaluator<'p>, Result<(), String>)>,
+    aside: Vec<Spare<'p>>,
     /// How many evaluations took values set aside.
     spares_taken: usize,
+    /// How many of those had been set aside beside the caller's own work
+    /// ([`ConstrainedProblem::set_aside_while`]).
+    spares_beside_work_taken: usize,
 }
 
-/// How many spare points a line search keeps aside at most (the constrained SQP's
-/// second-order correction sets aside a second one while the first waits).
-const SPARES: usize = 2;
+/// A spare point's evaluation, set aside until an evaluation there takes it.
+struct Spare<'p> {
+    x: Vec<f64>,
+    evaluator: MotionEvaluator<'p>,
+    outcome: Result<(), String>,
+    /// Whether it was evaluated beside the caller's work rather than beside another point.
+    beside_work: bool,
+}
+
+/// How many spare points a line search keeps aside at most (the constrained SQP sets one
+/// aside beside its full step, one while it solves the second-order correction's QP and one
+/// beside the corrected point).
+const SPARES: usize = 3;
 
 impl<'p> SpacetimeProblem<'p> {
     /// The problem of optimizing `objective` (whose value at the start `motion` is
@@ -77,18 +90,20 @@ impl<'p> SpacetimeProblem<'p> {
             idle: Vec::new(),
             aside: Vec::new(),
             spares_taken: 0,
+            spares_beside_work_taken: 0,
         }
     }
 
     /// The sequential pass at x into `self.evaluator`, taking it from the spare points set
     /// aside when one is x, and skipped when gradients are asked at the x it already holds.
     fn pass(&mut self, x: &[f64], gradients: bool) -> Result<(), String> {
-        if let Some(at) = self.aside.iter().position(|(xs, _, _)| xs == x) {
-            let (_, evaluator, outcome) = self.aside.swap_remove(at);
-            let previous = std::mem::replace(&mut self.evaluator, evaluator);
+        if let Some(at) = self.aside.iter().position(|spare| spare.x == x) {
+            let spare = self.aside.swap_remove(at);
+            let previous = std::mem::replace(&mut self.evaluator, spare.evaluator);
             self.idle.push(previous);
             self.spares_taken += 1;
-            return outcome;
+            self.spares_beside_work_taken += usize::from(spare.beside_work);
+            return spare.outcome;
         }
         if !(gradients && self.evaluator.holds(x)) {
             self.evaluator.evaluate(x, false)?;
@@ -155,7 +170,7 @@ impl ConstrainedProblem for SpacetimeProblem<'_> {
         k: &mut Vec<f64>,
         g: &mut Vec<Vec<f64>>,
     ) -> Result<f64, String> {
-        let known = |p: &[f64]| self.aside.iter().any(|(xs, _, _)| xs == p);
+        let known = |p: &[f64]| self.aside.iter().any(|s| s.x == p);
         if known(x) || known(spare) || self.aside.len() >= SPARES {
             return self.evaluate(x, false, gj, k, g);
         }
@@ -167,13 +182,35 @@ impl ConstrainedProblem for SpacetimeProblem<'_> {
         // values are those a later pass there would give.
         let evaluator = &mut self.evaluator;
         let (here, there) = rayon::join(|| evaluator.evaluate(x, false), || other.evaluate(spare, false));
-        self.aside.push((spare.to_vec(), other, there));
+        self.aside.push(Spare {
+            x: spare.to_vec(),
+            evaluator: other,
+            outcome: there,
+            beside_work: false,
+        });
         here?;
         self.finish(x, false, gj, k, g)
     }
+    fn set_aside_while(&mut self, spare: &[f64], work: &mut (dyn FnMut() + Send)) {
+        if self.aside.iter().any(|s| s.x == spare) || self.aside.len() >= SPARES {
+            work();
+            return;
+        }
+        let mut other = match self.idle.pop() {
+            Some(e) => e,
+            None => MotionEvaluator::new(self.problem, &self.evaluator.motion),
+        };
+        let ((), outcome) = rayon::join(work, || other.evaluate(spare, false));
+        self.aside.push(Spare {
+            x: spare.to_vec(),
+            evaluator: other,
+            outcome,
+            beside_work: true,
+        });
+    }
     fn discard_spares(&mut self) {
-        for (_, evaluator, _) in self.aside.drain(..) {
-            self.idle.push(evaluator);
+        for spare in self.aside.drain(..) {
+            self.idle.push(spare.evaluator);
         }
     }
 }
@@ -543,11 +580,64 @@ mod tests {
             spared.spares_taken > 0,
             "no spare was taken in {iterations_spare} iterations"
         );
+        assert!(
+            spared.spares_beside_work_taken > 0,
+            "no spare set aside beside a second-order correction's QP was taken in {iterations_spare} iterations"
+        );
         assert_eq!(iterations_spare, iterations_one);
         assert_eq!(merit_spare.to_bits(), merit_one.to_bits());
         assert!(x_spare != x0, "the run did not move");
         for (a, b) in x_spare.iter().zip(&x_one) {
             assert_eq!(a.to_bits(), b.to_bits());
         }
+    }
+
+    #[test]
+    fn a_point_set_aside_beside_other_work_evaluates_bitwise_as_a_fresh_evaluation() {
+        let model = default_model();
+        let motion = kick_motion(&model).unwrap();
+        let body = BodySetup::new(model.clone(), MuscleEdits::for_model(&model)).unwrap();
+        let problem =
+            FeasibilityProblem::new(body, kick_dofs(&model), &motion, kick_schedule(), 10, (0.3, 3.0)).unwrap();
+        let objective = Objective::Height {
+            point: BodyPoint::parse(&model, "ankle_r").unwrap(),
+        };
+        let mut ws = SampleWorkspace::new(&problem.body);
+        let j0 = objective.evaluate(&problem, &motion, &mut ws, None).unwrap();
+        let x0 = motion.to_vector();
+        // A point the line search could try: every variable moved a little.
+        let y: Vec<f64> = x0
+            .iter()
+            .enumerate()
+            .map(|(i, v)| v + 1e-3 * ((i % 7) as f64 - 3.0))
+            .collect();
+        let (mut gj, mut k, mut g) = (Vec::new(), Vec::new(), Vec::new());
+        let mut fresh = SpacetimeProblem::new(&problem, &objective, &motion, j0, 1.0);
+        let j_fresh = fresh.evaluate(&y, false, &mut gj, &mut k, &mut g).unwrap();
+        let k_fresh = k.clone();
+        let mut spared = SpacetimeProblem::new(&problem, &objective, &motion, j0, 1.0);
+        spared.evaluate(&x0, false, &mut gj, &mut k, &mut g).unwrap();
+        let mut ran = false;
+        spared.set_aside_while(&y, &mut || ran = true);
+        assert!(ran, "the caller's work did not run");
+        let j_spared = spared.evaluate(&y, false, &mut gj, &mut k, &mut g).unwrap();
+        assert_eq!(
+            spared.spares_beside_work_taken, 1,
+            "the evaluation did not take the spare"
+        );
+        assert_eq!(j_spared.to_bits(), j_fresh.to_bits());
+        assert_eq!(k.len(), k_fresh.len());
+        for (a, b) in k.iter().zip(&k_fresh) {
+            assert_eq!(a.to_bits(), b.to_bits());
+        }
+        // Nothing is set aside at a point already aside, nor past the limit; the work still runs.
+        for i in 0..SPARES + 1 {
+            let z: Vec<f64> = y.iter().map(|v| v + 1e-4 * i as f64).collect();
+            spared.set_aside_while(&z, &mut || {});
+        }
+        assert_eq!(spared.aside.len(), SPARES);
+        let mut runs = 0;
+        spared.set_aside_while(&y, &mut || runs += 1);
+        assert_eq!((runs, spared.aside.len()), (1, SPARES));
     }
 }
