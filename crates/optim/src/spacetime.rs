@@ -543,8 +543,8 @@ mod tests {
         }
     }
 
-    #[test]
-    fn spare_trial_points_leave_the_optimization_bitwise_as_one_at_a_time() {
+    /// The kick at 10 samples, its height objective, its motion and J there.
+    fn kick_at_ten_samples() -> (FeasibilityProblem, Objective, SplineMotion, f64) {
         let model = default_model();
         let motion = kick_motion(&model).unwrap();
         let body = BodySetup::new(model.clone(), MuscleEdits::for_model(&model)).unwrap();
@@ -555,6 +555,12 @@ mod tests {
         };
         let mut ws = SampleWorkspace::new(&problem.body);
         let j0 = objective.evaluate(&problem, &motion, &mut ws, None).unwrap();
+        (problem, objective, motion, j0)
+    }
+
+    #[test]
+    fn spare_trial_points_leave_the_optimization_bitwise_as_one_at_a_time() {
+        let (problem, objective, motion, j0) = kick_at_ten_samples();
         fn run<P: ConstrainedProblem>(op: P, start: Vec<f64>) -> (Vec<f64>, f64, u64, P) {
             let solver = ConstrainedSqp::new(0.1, 10.0, Arc::new(AtomicBool::new(false)));
             let result = Executor::new(op, solver)
@@ -594,16 +600,7 @@ mod tests {
 
     #[test]
     fn a_point_set_aside_beside_other_work_evaluates_bitwise_as_a_fresh_evaluation() {
-        let model = default_model();
-        let motion = kick_motion(&model).unwrap();
-        let body = BodySetup::new(model.clone(), MuscleEdits::for_model(&model)).unwrap();
-        let problem =
-            FeasibilityProblem::new(body, kick_dofs(&model), &motion, kick_schedule(), 10, (0.3, 3.0)).unwrap();
-        let objective = Objective::Height {
-            point: BodyPoint::parse(&model, "ankle_r").unwrap(),
-        };
-        let mut ws = SampleWorkspace::new(&problem.body);
-        let j0 = objective.evaluate(&problem, &motion, &mut ws, None).unwrap();
+        let (problem, objective, motion, j0) = kick_at_ten_samples();
         let x0 = motion.to_vector();
         // A point the line search could try: every variable moved a little.
         let y: Vec<f64> = x0
