@@ -39,6 +39,7 @@ fn help_lists_the_options() {
         "--epsilon",
         "--max-iterations",
         "--at-rest",
+        "--joint-limits",
     ] {
         assert!(out.contains(opt), "{opt}: {out}");
     }
@@ -162,6 +163,25 @@ fn an_impossible_request_exits_2_and_keeps_the_best_motion() {
     assert!((k - best).abs() <= 1e-9 * best, "{k} vs {best}");
 }
 
+/// Five iterations of `sinew repair` on the kick at `samples` samples into `out`, with `extra`
+/// options; it may end feasible or not (status 0 or 2).
+fn brief_repair(out: &Path, samples: usize, extra: &[&str]) {
+    let samples = samples.to_string();
+    let mut args = vec![
+        "repair",
+        KICK,
+        "--out",
+        s(out),
+        "--samples",
+        &samples,
+        "--max-iterations",
+        "5",
+    ];
+    args.extend_from_slice(extra);
+    let (code, _, err) = sinew(&args);
+    assert!(code == Some(0) || code == Some(2), "{err}");
+}
+
 #[test]
 fn at_rest_on_the_command_line_is_kept_by_the_repair_and_stored() {
     // The kick starts at rest; `--at-rest both` makes it end at rest too. A few iterations are
@@ -169,21 +189,7 @@ fn at_rest_on_the_command_line_is_kept_by_the_repair_and_stored() {
     // alongside is stored with the solver settings.
     let dir = scratch("repair_at_rest");
     let out = dir.join("rested.sinew.json");
-    let (code, _, err) = sinew(&[
-        "repair",
-        KICK,
-        "--out",
-        s(&out),
-        "--samples",
-        "10",
-        "--max-iterations",
-        "5",
-        "--at-rest",
-        "both",
-        "--planted-tolerance",
-        "0.003",
-    ]);
-    assert!(code == Some(0) || code == Some(2), "{err}");
+    brief_repair(&out, 10, &["--at-rest", "both", "--planted-tolerance", "0.003"]);
     let project = Project::load(&out).unwrap();
     assert_eq!(project.solver.planted_tolerance, 0.003);
     assert!(
@@ -220,6 +226,34 @@ fn at_rest_on_the_command_line_is_kept_by_the_repair_and_stored() {
         err.contains("--at-rest") && err.contains("start") && err.contains("both"),
         "{err}"
     );
+}
+
+#[test]
+fn anatomical_joint_limits_on_the_command_line_bound_the_repair_and_are_stored() {
+    let dir = scratch("repair_joint_limits");
+    let out = dir.join("anatomical.sinew.json");
+    brief_repair(&out, 8, &["--joint-limits", "anatomical"]);
+    let (project, model) = Project::load_with_model(&out).unwrap();
+    assert_eq!(
+        project.solver.joint_limits,
+        sinew_optim::joint_limits::JointLimits::Anatomical
+    );
+    // Every control point of the written spline within the narrowed bounds (the stance hip
+    // extends at most 30°).
+    let (problem, motion) = project.to_problem(model).unwrap();
+    let x = motion.to_vector();
+    assert!(
+        x.iter()
+            .zip(&problem.lower)
+            .zip(&problem.upper)
+            .all(|((v, l), u)| l <= v && v <= u)
+    );
+    let hip = problem.body.model.coordinate_index("hip_flexion_l").unwrap();
+    let d = problem.dofs.iter().position(|&c| c == hip).unwrap();
+    assert!((problem.lower[d * motion.control_points].to_degrees() + 30.0).abs() < 1e-9);
+    let (code, _, err) = sinew(&["repair", KICK, "--out", s(&out), "--joint-limits", "loose"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--joint-limits") && err.contains("anatomical"), "{err}");
 }
 
 #[test]

@@ -14,6 +14,7 @@ pub mod feasibility;
 pub mod force_sharing;
 pub mod gait;
 pub mod in_place_qp;
+pub mod joint_limits;
 pub mod keyframe_fit;
 pub mod kick;
 pub mod lower_triangular;

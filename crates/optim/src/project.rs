@@ -17,6 +17,10 @@
 //! Optionally, `at_rest`: `{"start": bool, "end": bool}`, the motion starts and/or ends with
 //! every DOF at rest ([`AtRest`]); the keyframe fit and both solvers keep it. Absent: neither.
 //!
+//! Optionally, `solver.joint_limits`: `"anatomical"` bounds the control points by the model's
+//! ranges narrowed to a healthy adult's range of motion ([`JointLimits`]); absent or `"model"`:
+//! by the model's coordinate ranges.
+//!
 //! [`Project::load`] never panics: malformed JSON, a foreign file, unknown fields, unknown DOF
 //! or muscle names, wrong lengths, non-finite values and missing model files are
 //! [`ProjectError`]s naming the file, the line (and column where serde_json knows it) and the
@@ -46,6 +50,7 @@ use crate::bspline::CubicBasis;
 use crate::contact::ContactSchedule;
 use crate::feasibility::FeasibilityProblem;
 use crate::gait::{gait_dofs, gait_keyframes, gait_motion, gait_planted, gait_schedule};
+use crate::joint_limits::JointLimits;
 use crate::kick::{KICK_AT_REST, kick_dofs, kick_keyframes, kick_motion, kick_schedule};
 use crate::motion::{Keyframe, SplineMotion};
 use crate::repair::{DEFAULT_EPSILON, RepairResult, RepairSettings};
@@ -199,6 +204,10 @@ pub struct SolverSettings {
     /// before K counts the drift ([`PLANTED_TOLERANCE`]; written only when it differs).
     #[serde(skip_serializing_if = "is_default_planted_tolerance")]
     pub planted_tolerance: f64,
+    /// Which joint limits bound the control points: `"model"` (the model's coordinate ranges,
+    /// the default, not written) or `"anatomical"` ([`JointLimits`]).
+    #[serde(skip_serializing_if = "JointLimits::is_model")]
+    pub joint_limits: JointLimits,
 }
 
 fn is_default_planted_tolerance(t: &f64) -> bool {
@@ -216,6 +225,7 @@ impl Default for SolverSettings {
             max_iterations: DEFAULT_MAX_ITERATIONS,
             t_f_range: DEFAULT_T_F_RANGE,
             planted_tolerance: PLANTED_TOLERANCE,
+            joint_limits: JointLimits::Model,
         }
     }
 }
@@ -1135,6 +1145,7 @@ impl Project {
         let mut problem =
             FeasibilityProblem::new(body, dofs, &motion, self.contact.clone(), self.sample_count(), (lo, hi))?;
         problem.ties = self.at_rest.ties(motion.dofs, motion.control_points);
+        self.solver.joint_limits.apply(&mut problem);
         if let Some(planted) = &self.planted {
             let vecs = |v: &Vec<[f64; 3]>| v.iter().map(|p| DVec3::from_array(*p)).collect();
             problem.planted = planted

@@ -370,6 +370,57 @@ fn the_problem_uses_the_edits_and_stored_planted_feet() {
     assert_eq!(evaluate(&p2, &motion).max_k(), base);
 }
 
+/// `solver.joint_limits` is written only when anatomical, is read back, names itself when
+/// wrong, and bounds the problem: with it the kick's repair keeps every control point of the
+/// stance hip within −30…120° and of the lumbar joint within −80…25°.
+#[test]
+fn anatomical_joint_limits_are_a_solver_setting_that_bounds_the_repair() {
+    use sinew_optim::joint_limits::JointLimits;
+    let project = Project::kick().unwrap();
+    assert_eq!(project.solver.joint_limits, JointLimits::Model);
+    assert!(!serde_json::to_string(&project).unwrap().contains("joint_limits"));
+    let mut anatomical = project.clone();
+    anatomical.solver.joint_limits = JointLimits::Anatomical;
+    let text = serde_json::to_string(&anatomical).unwrap();
+    assert!(text.contains("\"joint_limits\":\"anatomical\""), "{text}");
+    let back: Project = serde_json::from_str(&text).unwrap();
+    assert_eq!(back.solver.joint_limits, JointLimits::Anatomical);
+    let bad = load_text("bad.sinew.json", &text.replace("\"anatomical\"", "\"loose\"")).unwrap_err();
+    assert!(bad.to_string().contains("joint_limits"), "{bad}");
+    // The bounds, and a short repair within them.
+    let model = default_model();
+    let mut small = anatomical.clone();
+    small.solver.n_samples = 8;
+    small.solver.max_iterations = 15;
+    let (problem, sketch) = small.to_problem(model.clone()).unwrap();
+    let (free, _) = project.to_problem(model.clone()).unwrap();
+    let m = problem.control_points;
+    let at = |name: &str| {
+        let c = model.coordinate_index(name).unwrap();
+        problem.dofs.iter().position(|&d| d == c).unwrap() * m
+    };
+    let (hip, lumbar) = (at("hip_flexion_l"), at("lumbar_extension"));
+    assert!((problem.lower[hip].to_degrees() + 30.0).abs() < 1e-9);
+    assert!(free.lower[hip].to_degrees() < -100.0, "the model's own range is wider");
+    let settings = small.repair_settings();
+    let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let repaired = sinew_optim::repair::repair(&problem, &sketch, &settings, cancel, |_| {}).unwrap();
+    assert!(repaired.iterations > 0);
+    let x = repaired.motion.to_vector();
+    for (i, v) in x.iter().enumerate() {
+        assert!(
+            *v >= problem.lower[i] && *v <= problem.upper[i],
+            "x[{i}] = {v} outside [{}, {}]",
+            problem.lower[i],
+            problem.upper[i]
+        );
+    }
+    for k in 0..m {
+        assert!(x[hip + k].to_degrees() >= -30.0 - 1e-9);
+        assert!((-80.0 - 1e-9..=25.0 + 1e-9).contains(&x[lumbar + k].to_degrees()));
+    }
+}
+
 /// `solver.planted_tolerance` reaches the problem, is written only when it differs from the
 /// default, and changes K where a planted sole drifts: the gait sketch's stance sole drifts by
 /// millimetres, so with no tolerance its planted part of K is larger at every sample where it

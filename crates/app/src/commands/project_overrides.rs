@@ -6,6 +6,7 @@ use std::path::Path;
 use clap::Args;
 
 use sinew_core::Model;
+use sinew_optim::joint_limits::JointLimits;
 use sinew_optim::project::Project;
 
 use super::at_rest_arg::AtRestArg;
@@ -29,6 +30,31 @@ pub struct SolverArgs {
     /// project's at_rest; the solvers keep it).
     #[arg(long, value_enum)]
     pub at_rest: Option<AtRestArg>,
+    /// Which joint limits bound the motion (overrides solver.joint_limits): the model's
+    /// coordinate ranges, or those narrowed to a healthy adult's range of motion (AAOS).
+    #[arg(long, value_enum)]
+    pub joint_limits: Option<JointLimitsArg>,
+}
+
+/// `--joint-limits`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum JointLimitsArg {
+    /// The model's coordinate ranges (gait2392's for the default model).
+    Model,
+    /// The model's ranges narrowed to the AAOS average normal ranges of motion (hip extension
+    /// 30°, flexion 120°, knee 0–135° of flexion, ankle 20° dorsiflexion to 50° plantarflexion,
+    /// lumbar 25° extension to 80° flexion, …).
+    Anatomical,
+}
+
+impl JointLimitsArg {
+    /// The limits.
+    pub fn limits(self) -> JointLimits {
+        match self {
+            Self::Model => JointLimits::Model,
+            Self::Anatomical => JointLimits::Anatomical,
+        }
+    }
 }
 
 /// Solver settings given on the command line (each overrides the project's own).
@@ -66,6 +92,9 @@ pub fn load_project(
     }
     if let Some(rest) = solver.at_rest {
         project.at_rest = rest.conditions();
+    }
+    if let Some(limits) = solver.joint_limits {
+        project.solver.joint_limits = limits.limits();
     }
     if let Err((field, message)) = project.check() {
         let option = match field.as_str() {
