@@ -3,8 +3,8 @@
 //! those narrowed to a healthy adult's anatomical range of motion.
 //!
 //! The default model's coordinate ranges say where its geometry is defined, not how far a joint
-//! moves: the hip flexes and extends ±120° (gait2392's range), and abducts and rotates ±120°,
-//! the ankle moves ±90°, the lumbar joint ±90°.
+//! moves: the hip flexes and extends, abducts and rotates ±120°, the ankle moves ±90°, the
+//! lumbar joint ±90° (`sinew model info`).
 //! Optimizations use that room. The kick's height optimization tilts the pelvis back ~60° over
 //! a stance hip extended to −47°, and with both ends at rest to −68° with the lumbar at its −90°
 //! end. No one's hip extends past ~30°. [`JointLimits::Anatomical`] intersects each bound with
