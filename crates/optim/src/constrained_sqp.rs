@@ -406,11 +406,10 @@ impl<O: ConstrainedProblem> Solver<O, ConstrainedState> for ConstrainedSqp {
                 // on the other core: most corrections are rejected, and the search then goes on
                 // down the α's.
                 let mut soc = None;
+                let mut work = || soc = Some(solve(&self.hessian, &rhs_soc, &mut prepared));
                 match next_aside(&mut aside, 1).map(trial_at) {
-                    Some(spare) => op.set_aside_while(&spare, &mut || {
-                        soc = Some(solve(&self.hessian, &rhs_soc, &mut prepared));
-                    }),
-                    None => soc = Some(solve(&self.hessian, &rhs_soc, &mut prepared)),
+                    Some(spare) => op.set_aside_while(&spare, &mut work),
+                    None => work(),
                 }
                 if let Some(Ok(soc)) = soc {
                     let trial: Vec<f64> = x.iter().zip(&soc.d).map(|(v, d)| v + d).collect();

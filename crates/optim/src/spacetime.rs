@@ -170,43 +170,20 @@ impl ConstrainedProblem for SpacetimeProblem<'_> {
         k: &mut Vec<f64>,
         g: &mut Vec<Vec<f64>>,
     ) -> Result<f64, String> {
-        let known = |p: &[f64]| self.aside.iter().any(|s| s.x == p);
-        if known(x) || known(spare) || self.aside.len() >= SPARES {
+        if self.aside.iter().any(|s| s.x == x) {
             return self.evaluate(x, false, gj, k, g);
         }
-        let mut other = match self.idle.pop() {
-            Some(e) => e,
-            None => MotionEvaluator::new(self.problem, &self.evaluator.motion),
-        };
-        // Each pass depends only on its point (every workspace starts it afresh), so the spare's
-        // values are those a later pass there would give.
-        let evaluator = &mut self.evaluator;
-        let (here, there) = rayon::join(|| evaluator.evaluate(x, false), || other.evaluate(spare, false));
-        self.aside.push(Spare {
-            x: spare.to_vec(),
-            evaluator: other,
-            outcome: there,
-            beside_work: false,
-        });
-        here?;
+        let here = self.beside_spare(spare, false, |evaluator| evaluator.evaluate(x, false));
+        match here {
+            Some(here) => here?,
+            None => return self.evaluate(x, false, gj, k, g),
+        }
         self.finish(x, false, gj, k, g)
     }
     fn set_aside_while(&mut self, spare: &[f64], work: &mut (dyn FnMut() + Send)) {
-        if self.aside.iter().any(|s| s.x == spare) || self.aside.len() >= SPARES {
+        if self.beside_spare(spare, true, |_| work()).is_none() {
             work();
-            return;
         }
-        let mut other = match self.idle.pop() {
-            Some(e) => e,
-            None => MotionEvaluator::new(self.problem, &self.evaluator.motion),
-        };
-        let ((), outcome) = rayon::join(work, || other.evaluate(spare, false));
-        self.aside.push(Spare {
-            x: spare.to_vec(),
-            evaluator: other,
-            outcome,
-            beside_work: true,
-        });
     }
     fn discard_spares(&mut self) {
         for spare in self.aside.drain(..) {
@@ -215,7 +192,36 @@ impl ConstrainedProblem for SpacetimeProblem<'_> {
     }
 }
 
-impl SpacetimeProblem<'_> {
+impl<'p> SpacetimeProblem<'p> {
+    /// Runs `work` on the main evaluator here while another (an idle one, or a new one)
+    /// evaluates `spare`, whose outcome is then set aside (`beside_work` says which caller set
+    /// it). Each pass depends only on its point (every workspace starts it afresh), so the
+    /// spare's values are those a later pass there would give. `None`, with nothing run, where
+    /// `spare` is aside already or [`SPARES`] are.
+    fn beside_spare<R: Send>(
+        &mut self,
+        spare: &[f64],
+        beside_work: bool,
+        work: impl FnOnce(&mut MotionEvaluator<'p>) -> R + Send,
+    ) -> Option<R> {
+        if self.aside.iter().any(|s| s.x == spare) || self.aside.len() >= SPARES {
+            return None;
+        }
+        let mut other = match self.idle.pop() {
+            Some(e) => e,
+            None => MotionEvaluator::new(self.problem, &self.evaluator.motion),
+        };
+        let evaluator = &mut self.evaluator;
+        let (result, outcome) = rayon::join(|| work(evaluator), || other.evaluate(spare, false));
+        self.aside.push(Spare {
+            x: spare.to_vec(),
+            evaluator: other,
+            outcome,
+            beside_work,
+        });
+        Some(result)
+    }
+
     /// Everything after the sequential pass at x: the faces it met, the constraint values and
     /// the objective and, with `gradients` (posing the faces first), their gradients.
     fn finish(
